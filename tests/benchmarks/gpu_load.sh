@@ -4,7 +4,8 @@
 #   1) bash tests/benchmarks/gpu_load.sh start   (carry: [".whl"]; Warp already in /tmp/wpx)
 #      installs the server's wheels (.whl/, made by pip download as in the device README),
 #      starts load_bench.py in its own process session (setsid) so it outlives the call,
-#      and follows its log for START_WATCH_S seconds;
+#      and follows its log for START_WATCH_S seconds (PROFILE_CASES=paper,batch32 runs
+#      `python -m fillsim.server.bench.profile` on those cases before it);
 #   2) bash tests/benchmarks/gpu_load.sh wait    (no carry, while the machine is warm)
 #      waits for it to finish and copies its record and log to $OUT.
 # The fillsim packages are mapped outside the checkout (/tmp/ns), so re-sending the working
@@ -23,6 +24,10 @@ start)
   cp -r tests/benchmarks tests/reliability "$RUN/"
   export PYTHONPATH=/tmp/site:/tmp/wpx:/tmp/ns PYTHONUNBUFFERED=1 WARP_CACHE_PATH=/tmp/wcache
   nvidia-smi --query-gpu=name,clocks.sm,clocks.max.sm --format=csv | tee "$OUT/gpu.txt"
+  if [ -n "${PROFILE_CASES:-}" ]; then  # optional: the solver's per-op profile first, on the idle card
+    timeout 150 python3 -m fillsim.server.bench.profile --device cuda --cases "$PROFILE_CASES" \
+      2>&1 | grep -v "^Module" | tee "$OUT/profile.log"
+  fi
   commit="${FILLSIM_COMMIT:-$(git rev-parse --short HEAD 2>/dev/null || echo unknown)}"
   # From $RUN: `python -m` puts the working directory first on sys.path, and the
   # checkout's own fillsim/ has no server, client or schemas beside it.

@@ -25,6 +25,7 @@ from scipy import ndimage
 from scipy.spatial import cKDTree
 
 from .cavity import CavityTarget
+from .force_excursions import count_excursions, window_means
 
 PHI_FILLED = 0.5
 PHI_NEAR_WALL = 0.2
@@ -156,14 +157,20 @@ def increment_thickness(points: np.ndarray, particle_size: float) -> float:
 
 def condensation(force_log: np.ndarray | None, area_m2: float,
                  range_pa: tuple[float, float]) -> CondensationStats:
-    """force_log: (T, 4) rows of (t s, fx, fy, fz N) of the force on the real instrument."""
+    """force_log: (T, 4) rows of (t s, fx, fy, fz N) of the force on the real instrument.
+    Excessive-force events are excursions above the range's top (with hysteresis)."""
     empty = CondensationStats(contact_time_s=0.0, mean_pressure_pa=0.0, peak_pressure_pa=0.0,
                               peak_force_n=0.0, in_range_fraction=0.0, range_pa=range_pa,
                               excessive_events=0)
     if force_log is None or len(force_log) < 2:
         return empty
     log = np.asarray(force_log, dtype=np.float64)
-    t, f = log[:, 0], np.linalg.norm(log[:, 1:4], axis=1)
+    # Judged on 10 ms means, as the worker's telemetry records them and raises excessive-
+    # force events live (force_excursions); a per-step log is averaged the same way.
+    t, mean_force = window_means(log[:, 0], log[:, 1:4])
+    f = np.linalg.norm(mean_force, axis=1)
+    if len(t) < 2:
+        return empty
     dt = np.diff(t, append=t[-1] + np.median(np.diff(t)))
     contact = f > CONTACT_FORCE_N
     if not contact.any():
@@ -171,8 +178,7 @@ def condensation(force_log: np.ndarray | None, area_m2: float,
     p = f / area_m2
     tc = float(dt[contact].sum())
     in_range = contact & (p >= range_pa[0]) & (p <= range_pa[1])
-    over = p > range_pa[1]
-    events = int(np.sum(over[1:] & ~over[:-1]) + int(over[0]))
+    events = count_excursions(f, range_pa[1] * area_m2)
     return CondensationStats(
         contact_time_s=tc, mean_pressure_pa=float(np.sum(p[contact] * dt[contact]) / tc),
         peak_pressure_pa=float(p.max()), peak_force_n=float(f.max()),

@@ -169,7 +169,7 @@ class Lifecycle:
         s.last_scores = None
         s.running_wall_s = 0.0
         s.advanced_t = 0.0
-        s.over_force = False
+        s.force_excursions.reset()
         self.loop.event(s, "reset", {})
 
     # ------------------------------------------------------------------ end / fail

@@ -310,15 +310,12 @@ class SimLoop:
                 s.attempt.advance(t - s.advanced_t)
                 s.advanced_t = t
             return
-        s.telemetry.offer(t, st.tool_position, st.tool_quaternion, force)
-        magnitude = math.sqrt(float((force * force).sum()))
-        limit = s.blueprint.excessive_force_n or self.settings.excessive_force_n
-        if not s.over_force and magnitude > limit:
-            s.over_force = True
-            s.excessive_events += 1
-            self.event(s, "excessive_force", {"force_n": magnitude, "limit_n": limit})
-        elif s.over_force and magnitude < 0.8 * limit:
-            s.over_force = False  # hysteresis: one event per excursion
+        sampled = s.telemetry.offer(t, st.tool_position, st.tool_quaternion, force)
+        if sampled is not None:  # judged on the 10 ms means the scores count too
+            magnitude = math.sqrt(sum(c * c for c in sampled))
+            limit = s.blueprint.excessive_force_n or self.settings.excessive_force_n
+            if s.force_excursions.update(magnitude, limit):
+                self.event(s, "excessive_force", {"force_n": magnitude, "limit_n": limit})
         if t - s.advanced_t >= 1.0 / self.settings.advance_hz:
             s.attempt.advance(t - s.advanced_t)  # curing and working-time progress
             s.advanced_t = t

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 from fillsim.schemas.control import SessionStats, SessionStatus, StartSession
+from fillsim.server.exercise.force_excursions import ExcursionCounter
 
 from .backend import AttemptLike, SceneBlueprint
 from .contact import ContactEstimator
@@ -111,8 +112,7 @@ class LiveSession:
         self.last_pose = None  # the pose being answered next (wire.Pose)
         self.disconnected = False
         self.buttons = 0  # device buttons of the last accepted pose (edges trigger actions)
-        self.over_force = False
-        self.excessive_events = 0
+        self.force_excursions = ExcursionCounter()  # excessive-force events raised live
         self.running_wall_s = 0.0  # wall time spent running (pauses excluded)
         self.last_scores: Any = None
         self.scoring = False  # a score job is in flight

@@ -1,4 +1,8 @@
-"""Tool pose and force sampled at 100 Hz of simulated time, sent in batches of ~0.1 s."""
+"""Tool pose and force sampled at 100 Hz of simulated time, sent in batches of ~0.1 s.
+
+A sample's pose is the tick's; its force is the mean over the ticks since the previous
+sample, as a load cell's anti-aliased reading would be (the per-tick SPH force spikes; see
+fillsim.server.exercise.force_excursions)."""
 
 from __future__ import annotations
 
@@ -13,6 +17,8 @@ class TelemetryBuffer:
         self.batch_s = batch_s
         self._samples: list[TelemetrySample] = []
         self._next_t = 0.0
+        self._force_sum = np.zeros(3)
+        self._force_ticks = 0
         self._last_flush_wall: float | None = None
         # The whole attempt's force log (t, fx, fy, fz) for scoring condensation.
         self._log: list[tuple[float, float, float, float]] = []
@@ -21,13 +27,21 @@ class TelemetryBuffer:
         self._samples.clear()
         self._log.clear()
         self._next_t = 0.0
+        self._force_sum[:] = 0.0
+        self._force_ticks = 0
 
-    def offer(self, t: float, position, quaternion, force) -> None:
-        """Called every tick; keeps one sample per 1/sample_hz of simulated time."""
+    def offer(self, t: float, position, quaternion, force) -> tuple[float, float, float] | None:
+        """Called every tick; keeps one sample per 1/sample_hz of simulated time and returns
+        its (window-mean) force when this tick made one."""
+        self._force_sum += np.asarray(force, dtype=np.float64)
+        self._force_ticks += 1
         if t + 1e-12 < self._next_t:
-            return
+            return None
         self._next_t = t + self.sample_period
-        f = tuple(float(x) for x in force)
+        mean = self._force_sum / self._force_ticks
+        self._force_sum[:] = 0.0
+        self._force_ticks = 0
+        f = (float(mean[0]), float(mean[1]), float(mean[2]))
         self._samples.append(TelemetrySample(
             t=float(t),
             position=tuple(float(x) for x in position),
@@ -35,6 +49,7 @@ class TelemetryBuffer:
             force=f,
         ))
         self._log.append((float(t), *f))
+        return f
 
     def due(self, wall_now: float) -> bool:
         if self._last_flush_wall is None:

@@ -133,3 +133,30 @@ def test_time_and_bands(built, lattice):
     assert [lim.grade(v) for v in (0.05, 0.15, 0.3)] == [Band.PASS, Band.REPAIR, Band.FAIL]
     with pytest.raises(ValueError):
         BandLimits(pass_at=0.9, repair_at=0.95, higher_is_better=True)
+
+
+def test_per_step_force_spikes_are_judged_on_10_ms_means(built, lattice):
+    """A 1 kHz log of SPH-like contact force: a steady in-range press with a single-step
+    spike to 4x the limit every 10 ms is one steady press, not 50 excessive pushes; a
+    sustained push over the limit that flickers around it counts once."""
+    b = built("box_practice")
+    lo, hi = b.material.condensation_pressure_pa
+    area = 1e-6
+    t = np.arange(0, 1.0, 0.001)
+    f = np.full_like(t, 0.5 * (lo + hi) * area)
+    f[::10] = 4 * hi * area  # one tick in ten spikes
+    f[t >= 0.5] = 0.0
+    mean_f = 0.9 * 0.5 * (lo + hi) * area + 0.1 * 4 * hi * area
+    assert mean_f < hi * area  # the mean stays in range
+    log = np.stack([t, np.zeros_like(t), np.zeros_like(t), -f], 1)
+    c = score(b, lattice(b.target, b.particle_size), force_log=log, area=area).condensation
+    assert c.excessive_events == 0
+    assert c.peak_force_n == pytest.approx(mean_f, rel=1e-6)
+    assert c.contact_time_s == pytest.approx(0.5, abs=0.011)
+
+    g = np.where((t > 0.2) & (t < 0.6), 1.1 * hi * area, 0.0)
+    g[(t > 0.3) & (t < 0.32)] = 0.95 * hi * area  # dips under the limit, not under 0.8 of it
+    g[(t > 0.7) & (t < 0.8)] = 1.5 * hi * area  # a second, separate push
+    log = np.stack([t, np.zeros_like(t), np.zeros_like(t), -g], 1)
+    c = score(b, lattice(b.target, b.particle_size), force_log=log, area=area).condensation
+    assert c.excessive_events == 2

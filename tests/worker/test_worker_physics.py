@@ -39,7 +39,11 @@ def test_pressing_into_material_gives_a_consistent_contact_model(client, open_dr
     limit = d.facts["excessive_force_n"]
     print(f"\npeak force {mags.max():.3f} N, excessive above {limit:.3f} N, "
           f"stiffness {strongest.stiffness:.0f} N/m")
-    if mags.max() > limit:
+    # Events are raised on 10 ms means (one telemetry sample each): 20 ticks in a row over
+    # the limit hold a whole window over it.
+    sustained = np.convolve(mags > limit, np.ones(20), "valid").max() == 20
+    print(f"sustained over the limit for 20 ticks: {sustained}")
+    if sustained:
         wait_for(lambda: "excessive_force" in d.ch.event_kinds())
     free = [f for f, m in zip(forces, mags, strict=True) if m <= 1e-3]
     assert all(f.penetration == 0.0 and not np.any(f.contact_normal) for f in free)

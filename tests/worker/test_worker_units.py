@@ -105,3 +105,20 @@ def test_telemetry_samples_at_100_hz_of_simulated_time():
     batch = tb.flush(0.2)
     assert len(batch.samples) == 100
     assert tb.force_log().shape == (100, 4)
+
+
+def test_telemetry_force_is_the_mean_over_the_ticks_of_its_window():
+    tb = TelemetryBuffer("s1", sample_hz=100.0, batch_s=0.1)
+    made = []
+    for k in range(30):  # 1 kHz ticks; one in ten spikes to 10 N
+        f = (0.0, 0.0, 10.0 if k % 10 == 5 else 0.0)
+        out = tb.offer(k * 1e-3, (0, 0, 0), (0, 0, 0, 1), f)
+        if out is not None:
+            made.append((k, out))
+    assert [k for k, _ in made] == [0, 10, 20]
+    assert made[0][1] == (0.0, 0.0, 0.0)  # the first tick alone
+    assert made[1][1] == pytest.approx((0.0, 0.0, 1.0))  # ticks 1..10 hold one spike
+    assert made[2][1] == pytest.approx((0.0, 0.0, 1.0))
+    np.testing.assert_allclose(tb.force_log()[:, 3], [0.0, 1.0, 1.0])
+    tb.reset()
+    assert tb.offer(0.0, (0, 0, 0), (0, 0, 0, 1), (0.0, 0.0, 2.0)) == (0.0, 0.0, 2.0)

@@ -35,6 +35,9 @@ class SimulatedHand(Device):
         # pace: trajectory seconds per wall second. Below 1 the scripted student slows
         # down to a simulation that runs slower than real time (Warp on a CPU), so that
         # what it does (press, hold a cure) lasts as long in simulated time as written.
+        # The arm's dynamics run at that pace too: at 0.2x an arm integrated in wall time
+        # rang 5x faster than the material it pressed (a 15 Hz arm mode seen as 70 Hz in
+        # simulated time), jerking the tool by +-0.3 mm every 10 ms of simulation.
         if not (math.isfinite(pace) and 0.0 < pace <= 1.0):
             raise ValueError(f"pace must be in (0, 1], not {pace}")
         self.pace = float(pace)
@@ -70,7 +73,7 @@ class SimulatedHand(Device):
         p, v_t, self.q, self.buttons, self.phase = self.traj.sample(self.t + step)
         v_t = v_t * self.pace
         target = self.anchor + p
-        h = self.dt / self.substeps
+        h = step / self.substeps
         drive = self.k_h * target + self.b_h * v_t + self.force
         c_v = self.b_h + self.limits.damping
         x, v = self.x, self.v

@@ -263,6 +263,28 @@ def test_simulated_hand_pace_slows_the_script_to_the_simulation():
             SimulatedHand("class1_fill", pace=bad)
 
 
+def test_simulated_hand_arm_moves_in_the_simulations_time():
+    # The same force step felt by an arm at pace 1 and at pace 0.25: after the same
+    # simulated time (4x the ticks at 0.25) the arm has moved alike. An arm integrated in
+    # wall time would have had 4x the time to respond, ringing 4x faster than the material.
+    from fillsim.client.trajectory import Keyframe, Trajectory
+
+    def still():
+        rest = dict(p=np.zeros(3), q=np.array([0.0, 0.0, 0.0, 1.0]), buttons=0, label="hold")
+        return Trajectory("still", [Keyframe(t=0.0, **rest), Keyframe(t=10.0, **rest)])
+
+    full, slow = SimulatedHand(still()), SimulatedHand(still(), pace=0.25)
+    for hand in (full, slow):
+        hand.set_force(np.array([0.0, 0.0, 1.0]))  # 1 N up, from rest at the target
+    for _ in range(20):  # 20 ms of simulated time
+        full.read()
+    for _ in range(80):
+        slow.read()
+    assert slow.t == pytest.approx(full.t)
+    assert full.x[2] > 5e-4  # the 1 N step moved it (a 7 Hz arm: ~1 mm in 20 ms)
+    assert slow.x[2] == pytest.approx(full.x[2], rel=0.02)
+
+
 def test_simulated_hand_is_stopped_by_a_force():
     free = SimulatedHand("press_wall")
     pushed = SimulatedHand("press_wall")

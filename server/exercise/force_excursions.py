@@ -1,51 +1,63 @@
 """Excessive-force excursions, counted the same way live (worker) and in the scores.
 
 The SPH tool force changes from one 1 ms tick to the next as particles enter and leave the
-tool's support, with single-tick spikes several times the mean. What a student controls,
-and what a load cell under the tooth reports, is the force averaged over a few ms: voluntary
-hand force varies at up to ~10 Hz (Brooks 1990, "Telerobotic response requirements", IEEE
-SMC). So force is judged on 10 ms window means (the telemetry's 100 Hz samples), and an
-excursion is one stretch above the limit: it starts when a sample exceeds the limit and
-ends only when a sample falls below RELEASE_SHARE of it, so a press hovering at the limit
-counts once.
+tool's support, with single-tick spikes several times the mean, and the instrument jolts
+against the paste at tens of Hz. What a student controls is slower: voluntary hand force
+varies at up to ~10 Hz (Brooks 1990, "Telerobotic response requirements", IEEE SMC). So
+force is recorded as 10 ms means (the telemetry's 100 Hz samples, what a load cell would
+read) and judged on the trailing mean of the last 50 ms of them (half a 10 Hz period): an
+excursion starts when that exceeds the limit and ends only when it falls below
+RELEASE_SHARE of it, so a press hovering at the limit counts once.
 """
 
 from __future__ import annotations
 
+import math
+from collections import deque
 from collections.abc import Iterable
 
 import numpy as np
 
 WINDOW_S = 0.01  # the 100 Hz of the telemetry samples
+CONTROL_SAMPLES = 5  # trailing samples judged together: 50 ms
 RELEASE_SHARE = 0.8  # an excursion ends below this share of the limit
 
 
 class ExcursionCounter:
-    """Hysteresis over successive force magnitudes (N): one count per excursion."""
+    """Hysteresis over the trailing mean of successive force samples (N, 3-vectors):
+    one count per excursion."""
 
-    def __init__(self) -> None:
+    def __init__(self, samples: int = CONTROL_SAMPLES) -> None:
+        self._recent: deque[np.ndarray] = deque(maxlen=samples)
         self.over = False
         self.count = 0
+        self.magnitude = 0.0  # of the last trailing mean
 
     def reset(self) -> None:
+        self._recent.clear()
         self.over = False
         self.count = 0
+        self.magnitude = 0.0
 
-    def update(self, magnitude: float, limit: float) -> bool:
-        """True when this sample starts a new excursion above `limit`."""
-        if not self.over and magnitude > limit:
+    def update(self, force, limit: float) -> bool:
+        """Feed one sample's force; True when it starts a new excursion above `limit`."""
+        self._recent.append(np.asarray(force, dtype=np.float64).reshape(3))
+        mean = sum(self._recent) / self._recent.maxlen  # no force before the first sample
+        self.magnitude = m = math.sqrt(float(mean @ mean))
+        if not self.over and m > limit:
             self.over = True
             self.count += 1
             return True
-        if self.over and magnitude < RELEASE_SHARE * limit:
+        if self.over and m < RELEASE_SHARE * limit:
             self.over = False
         return False
 
 
-def count_excursions(magnitudes: Iterable[float], limit: float) -> int:
-    counter = ExcursionCounter()
-    for m in magnitudes:
-        counter.update(float(m), limit)
+def count_excursions(forces: Iterable, limit: float, samples: int = CONTROL_SAMPLES) -> int:
+    """Excursions in a sequence of force samples (3-vectors, one per WINDOW_S)."""
+    counter = ExcursionCounter(samples)
+    for f in forces:
+        counter.update(f, limit)
     return counter.count
 
 

@@ -165,8 +165,8 @@ def condensation(force_log: np.ndarray | None, area_m2: float,
     if force_log is None or len(force_log) < 2:
         return empty
     log = np.asarray(force_log, dtype=np.float64)
-    # Judged on 10 ms means, as the worker's telemetry records them and raises excessive-
-    # force events live (force_excursions); a per-step log is averaged the same way.
+    # On 10 ms means, as the worker's telemetry records them and raises excessive-force
+    # events live (force_excursions); a per-step log is averaged the same way.
     t, mean_force = window_means(log[:, 0], log[:, 1:4])
     f = np.linalg.norm(mean_force, axis=1)
     if len(t) < 2:
@@ -178,7 +178,7 @@ def condensation(force_log: np.ndarray | None, area_m2: float,
     p = f / area_m2
     tc = float(dt[contact].sum())
     in_range = contact & (p >= range_pa[0]) & (p <= range_pa[1])
-    events = count_excursions(f, range_pa[1] * area_m2)
+    events = count_excursions(mean_force, range_pa[1] * area_m2)
     return CondensationStats(
         contact_time_s=tc, mean_pressure_pa=float(np.sum(p[contact] * dt[contact]) / tc),
         peak_pressure_pa=float(p.max()), peak_force_n=float(f.max()),

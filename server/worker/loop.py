@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import concurrent.futures
 import logging
-import math
 import queue
 import threading
 import time
@@ -311,11 +310,11 @@ class SimLoop:
                 s.advanced_t = t
             return
         sampled = s.telemetry.offer(t, st.tool_position, st.tool_quaternion, force)
-        if sampled is not None:  # judged on the 10 ms means the scores count too
-            magnitude = math.sqrt(sum(c * c for c in sampled))
+        if sampled is not None:  # judged on the samples the scores count on too
             limit = s.blueprint.excessive_force_n or self.settings.excessive_force_n
-            if s.force_excursions.update(magnitude, limit):
-                self.event(s, "excessive_force", {"force_n": magnitude, "limit_n": limit})
+            if s.force_excursions.update(sampled, limit):
+                self.event(s, "excessive_force",
+                           {"force_n": s.force_excursions.magnitude, "limit_n": limit})
         if t - s.advanced_t >= 1.0 / self.settings.advance_hz:
             s.attempt.advance(t - s.advanced_t)  # curing and working-time progress
             s.advanced_t = t

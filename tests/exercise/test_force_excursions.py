@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from fillsim.server.exercise.force_excursions import (
+    CONTROL_SAMPLES,
     RELEASE_SHARE,
     ExcursionCounter,
     count_excursions,
@@ -12,20 +13,40 @@ from fillsim.server.exercise.force_excursions import (
 )
 
 
+def up(*magnitudes):
+    return [(0.0, 0.0, m) for m in magnitudes]
+
+
 def test_an_excursion_ends_only_below_the_release_share():
     limit = 2.0
     just_under = RELEASE_SHARE * limit + 0.01
-    assert count_excursions([0, 2.5, just_under, 2.5, just_under, 2.5, 0], limit) == 1
-    assert count_excursions([0, 2.5, RELEASE_SHARE * limit - 0.01, 2.5, 0], limit) == 2
-    assert count_excursions([limit] * 5, limit) == 0  # at the limit is not over it
+    run = up(0, 2.5, just_under, 2.5, just_under, 2.5, 0)
+    assert count_excursions(run, limit, samples=1) == 1
+    assert count_excursions(up(0, 2.5, RELEASE_SHARE * limit - 0.01, 2.5, 0), limit,
+                            samples=1) == 2
+    assert count_excursions(up(*[limit] * 5), limit, samples=1) == 0  # at it is not over it
+
+
+def test_a_jolt_shorter_than_the_control_window_is_not_a_press():
+    # 10 ms samples at 1 N against a 1.5 N limit: a 10 ms jolt to 2.5 N lifts the 50 ms
+    # trailing mean to 1.3 N (not counted), a 20 ms one to 1.6 N (counted).
+    assert CONTROL_SAMPLES == 5
+    assert count_excursions(up(1, 1, 1, 1, 2.5, 1, 1, 1, 1), 1.5) == 0
+    assert count_excursions(up(1, 1, 1, 2.5, 2.5, 1, 1, 1, 1), 1.5) == 1
+    # a sustained 100 ms press over the limit, one excursion; lateral jitter that cancels
+    # over 50 ms is not force the student applies
+    assert count_excursions(up(*[2.0] * 10, 0, 0, 0, 0, 0), 1.5) == 1
+    jitter = [(2.0 * (-1) ** k, 0.0, 0.5) for k in range(20)]
+    assert count_excursions(jitter, 1.5, samples=1) == 1 and count_excursions(jitter, 1.5) == 0
 
 
 def test_counter_says_which_sample_started_an_excursion_and_resets():
-    c = ExcursionCounter()
-    started = [c.update(m, 1.0) for m in (0.5, 1.2, 1.3, 0.1, 1.4)]
+    c = ExcursionCounter(samples=1)
+    started = [c.update(f, 1.0) for f in up(0.5, 1.2, 1.3, 0.1, 1.4)]
     assert started == [False, True, False, False, True] and c.count == 2
+    assert c.magnitude == pytest.approx(1.4)
     c.reset()
-    assert c.count == 0 and not c.over and c.update(1.2, 1.0)
+    assert c.count == 0 and not c.over and c.update((0.0, 1.2, 0.0), 1.0)
 
 
 def test_window_means_of_a_1_khz_log_and_a_100_hz_log():

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 from fillsim.schemas.control import SessionCommand, SessionStatus
+from fillsim.server.exercise.force_excursions import window_means
 from worker_testkit import wait_for
 
 
@@ -39,12 +40,13 @@ def test_pressing_into_material_gives_a_consistent_contact_model(client, open_dr
     limit = d.facts["excessive_force_n"]
     print(f"\npeak force {mags.max():.3f} N, excessive above {limit:.3f} N, "
           f"stiffness {strongest.stiffness:.0f} N/m")
-    # Events are raised on 10 ms means (one telemetry sample each): 20 ticks in a row over
-    # the limit hold a whole window over it.
-    sustained = np.convolve(mags > limit, np.ones(20), "valid").max() == 20
-    print(f"sustained over the limit for 20 ticks: {sustained}")
-    if sustained:
-        wait_for(lambda: "excessive_force" in d.ch.event_kinds())
+    # Events are raised on the trailing 50 ms mean of 10 ms force means (force_excursions);
+    # one pose is one 1 ms tick here. The press must clear the limit by a margin that no
+    # window alignment can take away.
+    _, sampled = window_means(np.arange(len(forces)) * 1e-3, [f.force for f in forces])
+    trailing = np.convolve(np.linalg.norm(sampled, axis=1), np.ones(5) / 5, "valid")
+    assert trailing.max() > 1.5 * limit, "the press was meant to go over the force limit"
+    wait_for(lambda: "excessive_force" in d.ch.event_kinds())
     free = [f for f, m in zip(forces, mags, strict=True) if m <= 1e-3]
     assert all(f.penetration == 0.0 and not np.any(f.contact_normal) for f in free)
 

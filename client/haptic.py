@@ -1,8 +1,9 @@
 """The haptic client: the fixed-rate loop that joins a device to a server session.
 
 Each tick: read the device, take in the server's newest FORCE (checked by the inbox),
-move the proxy against the local contact model, send the proxy's pose, and command the
-force to the device through the watchdog gain, the passivity guard and the force clamp.
+move the proxy against the local contact model, send the proxy's pose (low-passed over a
+few ms: pose_filter.py), and command the force to the device through the watchdog gain,
+the passivity guard and the force clamp.
 Nothing in a tick blocks: zenoh traffic goes through a ring channel polled here, device
 adapters return immediately, and the status callback runs only in a tick's spare time.
 """
@@ -27,6 +28,7 @@ from .inbox import Inbox
 from .link import Link
 from .pace import ServerPace
 from .passivity import PassivityGuard
+from .pose_filter import SentPoseFilter
 from .safety import SlewLimiter, Watchdog, WatchdogConfig, clamp_force
 from .timing import (
     LoopStats,
@@ -62,6 +64,7 @@ class ClientConfig:
     blend_max_s: float = 0.010
     blend_min_s: float = 0.003  # even 1 kHz updates blend over a few ticks
     max_force_rate: float = 1000.0  # N/s at the device: 1 N per millisecond
+    pose_smoothing_s: float = 0.008  # time constant of the pose sent (pose_filter.py); 0: off
     trace_ticks: int = 0  # keep per-tick arrays (tests, plots); 0 = off
     # A simulated hand's script speed follows the server's simulated-time rate (pace.py)
     follow_server_pace: bool = False
@@ -113,6 +116,7 @@ class HapticClient:
         self.inbox = Inbox()
         self.watchdog = Watchdog(config.watchdog, T)
         self.guard = PassivityGuard(T)
+        self.sent_pose = SentPoseFilter(config.pose_smoothing_s)
         self.proxy = Proxy(config.gains.stiffness, config.gains.damping, T, config.blend_max_s,
                            config.blend_min_s)
         self.slew = SlewLimiter(config.max_force_rate, T)
@@ -197,13 +201,17 @@ class HapticClient:
         gain = self.watchdog.update(age, got, dt)
         if gain == 0.0 and self.watchdog.tripped and not self._cleared:
             self.proxy.clear()  # the stale material must not come back with the server
+            self.sent_pose.reset()
             self.guard.reset()
             self._cleared = True
 
         x_p, f_scene, compliance = self.proxy.step(x_scene)
         if not math.isfinite(float(x_p @ x_p)):
             x_p = x_scene
-        payload = encode_pose(self.seq, now_ns, self.token, x_p, state.quaternion,
+        # in the simulation's time where the hand follows the server's pace (the demo)
+        pace = self.device.pace if self.server_pace is not None else 1.0
+        x_sent = self.sent_pose.update(x_p, dt * pace)
+        payload = encode_pose(self.seq, now_ns, self.token, x_sent, state.quaternion,
                               state.buttons)
         if self.link.send(payload):
             self.last_sent_seq = self.seq

@@ -380,3 +380,27 @@ def test_pace_option_takes_a_number_or_auto():
     assert parser.parse_args(["--pace", "0.5"]).pace == 0.5
     with pytest.raises(SystemExit):
         parser.parse_args(["--pace", "fast"])
+
+
+def test_sent_pose_is_the_proxy_low_passed():
+    from fillsim.client.pose_filter import SentPoseFilter
+
+    f = SentPoseFilter(0.008)
+    first = f.update(np.array([0.0, 0.0, 0.001]), T)
+    np.testing.assert_allclose(first, [0.0, 0.0, 0.001])  # the first pose as it is
+    # a step of 1 mm: ~63 % of it after one time constant, nearly all after five
+    out = [f.update(np.array([0.001, 0.0, 0.001]), T)[0] for _ in range(40)]
+    assert out[7] == pytest.approx(0.001 * (1 - math.exp(-1)), rel=0.06)
+    assert out[39] > 0.00099
+    # a proxy jumping +-0.3 mm every 5 ms (the in-contact jitter of a massless proxy whose
+    # normal swings with the SPH force) reaches the simulation at a fraction of that
+    f.reset()
+    sent = [f.update(np.array([0.0, 0.0, 3e-4 * (1 if (k // 5) % 2 else -1)]), T)[2]
+            for k in range(400)]
+    assert np.ptp(sent[200:]) < 0.4 * 6e-4
+    off = SentPoseFilter(0.0)
+    off.update(np.zeros(3), T)
+    np.testing.assert_allclose(off.update(np.ones(3), T), 1.0)  # 0: no smoothing
+    for bad in (-1.0, float("nan")):
+        with pytest.raises(ValueError, match="smoothing"):
+            SentPoseFilter(bad)

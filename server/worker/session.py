@@ -143,7 +143,10 @@ class LiveSession:
     def time_left(self) -> float:
         if self.replay is not None:
             return max(0.0, self.replay.end_t - self.replay_time)
-        return max(0.0, self.blueprint.time_limit_s - self.running_wall_s)
+        # The working time is simulated time, as the time_used score counts it: the same
+        # as wall time on a host that keeps up; a slower one (Warp on a CPU) must not
+        # spend the student's time (the CPU demo ran into its 600 s limit at 85 s).
+        return max(0.0, self.blueprint.time_limit_s - self.sim_time)
 
     def stats(self, now_ns: int) -> SessionStats:
         received = self.slot.received

@@ -186,6 +186,9 @@ def test_time_limit_ends_the_attempt_and_a_full_worker_refuses(endpoint, hub_z, 
         ended = [e for e in d.ch.events if e.kind == "ended"][0]
         assert ended.data["status"] == "ended" and ended.data["reason"] == "time_limit"
         assert ended.data["scores"]["time_limit_s"] > 0
+        # the student had the whole limit in simulated time, however slow the worker ran
+        assert ended.data["sim_time"] >= 1.5 - 0.011
+        print(f"\nsim {ended.data['sim_time']:.3f} s in {ended.data['wall_time']:.3f} s of wall")
         assert _stats(client, d.sid).status is SessionStatus.ENDED
         frames = [f for f in d.ch.frames if f.flags & wire.FRAME_ENDED]
         assert frames and frames[-1].time_left == 0.0

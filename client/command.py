@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import signal
 import sys
@@ -17,6 +18,7 @@ from typing import Any
 
 from .coupling import CouplingGains, UnsafeCoupling
 from .devices import ADAPTERS, DeviceUnavailable, make_device
+from .pose_filter import DEFAULT_POSE_SMOOTHING_S
 from .safety import WatchdogConfig
 
 
@@ -25,6 +27,16 @@ def _vec3(text: str) -> tuple[float, float, float]:
     if len(parts) != 3:
         raise argparse.ArgumentTypeError("expected x,y,z")
     return parts[0], parts[1], parts[2]
+
+
+def _milliseconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not math.isfinite(value) or value < 0.0:
+        raise argparse.ArgumentTypeError(f"expected milliseconds >= 0, not {text!r}")
+    return value
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -51,6 +63,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--force-gain", type=float, default=1.0)
     parser.add_argument("--watchdog-ms", type=float, default=50.0)
     parser.add_argument("--ramp-in-ms", type=float, default=500.0)
+    parser.add_argument("--pose-smoothing-ms", type=_milliseconds,
+                        default=DEFAULT_POSE_SMOOTHING_S * 1e3,
+                        help="time constant of the low-pass on the pose sent to the server "
+                             "(client/pose_filter.py), ms; 0: send the proxy as it is")
     parser.add_argument("--trajectory", default="class1_fill",
                         help="sim device: built-in name or JSON file")
     parser.add_argument("--anchor", type=_vec3, default=None,
@@ -212,6 +228,7 @@ def run(args: argparse.Namespace) -> int:
         force_gain=args.force_gain,
         realtime_priority=0 if args.no_realtime else args.priority, cpu=args.cpu,
         follow_server_pace=args.pace == "auto",
+        pose_smoothing_s=args.pose_smoothing_ms * 1e-3,
     )
     client = HapticClient(config, device)
     try:

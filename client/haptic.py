@@ -28,7 +28,7 @@ from .inbox import Inbox
 from .link import Link
 from .pace import ServerPace
 from .passivity import PassivityGuard
-from .pose_filter import SentPoseFilter
+from .pose_filter import DEFAULT_POSE_SMOOTHING_S, SentPoseFilter
 from .safety import SlewLimiter, Watchdog, WatchdogConfig, clamp_force
 from .timing import (
     LoopStats,
@@ -64,7 +64,7 @@ class ClientConfig:
     blend_max_s: float = 0.010
     blend_min_s: float = 0.003  # even 1 kHz updates blend over a few ticks
     max_force_rate: float = 1000.0  # N/s at the device: 1 N per millisecond
-    pose_smoothing_s: float = 0.008  # time constant of the pose sent (pose_filter.py); 0: off
+    pose_smoothing_s: float = DEFAULT_POSE_SMOOTHING_S  # of the pose sent (pose_filter.py); 0: off
     trace_ticks: int = 0  # keep per-tick arrays (tests, plots); 0 = off
     # A simulated hand's script speed follows the server's simulated-time rate (pace.py)
     follow_server_pace: bool = False

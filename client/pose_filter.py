@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
+DEFAULT_POSE_SMOOTHING_S = 0.008
+
 
 class SentPoseFilter:
     def __init__(self, tau_s: float) -> None:

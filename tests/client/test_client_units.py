@@ -382,6 +382,21 @@ def test_pace_option_takes_a_number_or_auto():
         parser.parse_args(["--pace", "fast"])
 
 
+def test_pose_smoothing_option_in_milliseconds(capsys):
+    import argparse
+
+    from fillsim.client.command import add_arguments
+
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    assert parser.parse_args([]).pose_smoothing_ms == pytest.approx(8.0)
+    assert parser.parse_args(["--pose-smoothing-ms", "0"]).pose_smoothing_ms == 0.0
+    for bad in ("-1", "nan", "soon"):
+        with pytest.raises(SystemExit):
+            parser.parse_args(["--pose-smoothing-ms", bad])
+        assert "milliseconds >= 0" in capsys.readouterr().err
+
+
 def test_sent_pose_is_the_proxy_low_passed():
     from fillsim.client.pose_filter import SentPoseFilter
 

@@ -31,18 +31,20 @@ class ExcursionCounter:
         self._recent: deque[np.ndarray] = deque(maxlen=samples)
         self.over = False
         self.count = 0
-        self.magnitude = 0.0  # of the last trailing mean
+        self.mean = np.zeros(3)  # the last trailing mean, N (what the HUD's gauge shows)
+        self.magnitude = 0.0  # its magnitude
 
     def reset(self) -> None:
         self._recent.clear()
         self.over = False
         self.count = 0
+        self.mean = np.zeros(3)
         self.magnitude = 0.0
 
     def update(self, force, limit: float) -> bool:
         """Feed one sample's force; True when it starts a new excursion above `limit`."""
         self._recent.append(np.asarray(force, dtype=np.float64).reshape(3))
-        mean = sum(self._recent) / self._recent.maxlen  # no force before the first sample
+        self.mean = mean = sum(self._recent) / self._recent.maxlen  # none before the first
         self.magnitude = m = math.sqrt(float(mean @ mean))
         if not self.over and m > limit:
             self.over = True

@@ -424,11 +424,20 @@ class SimLoop:
         extras = FrameExtras(
             sim_time=s.replay_time, tool_position=st.tool_position,
             tool_quaternion=st.tool_quaternion,
-            tool_force=np.asarray(st.tool_force, np.float32) * np.float32(s.blueprint.force_scale),
+            tool_force=self._shown_force(s, st),
             fill=fill,
             void_volume=void, overfill_volume=over, time_left=s.time_left(), flags=flags)
         payload = s.frames.encode(st.positions, st.kinds, st.tags, cured, extras, wall)
         self.outbox.put(s.pub.frame, payload, droppable=True)
+
+    @staticmethod
+    def _shown_force(s: LiveSession, st) -> np.ndarray:
+        # A live attempt shows the force it is judged on (the trailing 50 ms mean of
+        # force_excursions), so the HUD's gauge and its excessive-force warning agree with
+        # the events and the score; a replay records nothing and shows the tick's force.
+        if s.replay is None:
+            return np.asarray(s.force_excursions.mean, np.float32)
+        return np.asarray(st.tool_force, np.float32) * np.float32(s.blueprint.force_scale)
 
     def event(self, s: LiveSession, kind: str, data: dict[str, Any] | None = None) -> None:
         ev = SessionEvent(session_id=s.session_id, kind=kind, t=s.sim_time, data=data or {})

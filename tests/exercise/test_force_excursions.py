@@ -45,8 +45,15 @@ def test_counter_says_which_sample_started_an_excursion_and_resets():
     started = [c.update(f, 1.0) for f in up(0.5, 1.2, 1.3, 0.1, 1.4)]
     assert started == [False, True, False, False, True] and c.count == 2
     assert c.magnitude == pytest.approx(1.4)
+    five = ExcursionCounter()  # the trailing mean over 5 samples, zeros before the first
+    five.update((0.0, 0.0, 5.0), 10.0)
+    np.testing.assert_allclose(five.mean, (0.0, 0.0, 1.0))
+    for _ in range(5):
+        five.update((1.0, 0.0, 2.0), 10.0)
+    np.testing.assert_allclose(five.mean, (1.0, 0.0, 2.0))
     c.reset()
-    assert c.count == 0 and not c.over and c.update((0.0, 1.2, 0.0), 1.0)
+    assert c.count == 0 and not c.over and not c.mean.any()
+    assert c.update((0.0, 1.2, 0.0), 1.0)
 
 
 def test_window_means_of_a_1_khz_log_and_a_100_hz_log():

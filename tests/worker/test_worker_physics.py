@@ -46,6 +46,12 @@ def test_pressing_into_material_gives_a_consistent_contact_model(client, open_dr
     _, sampled = window_means(np.arange(len(forces)) * 1e-3, [f.force for f in forces])
     trailing = np.convolve(np.linalg.norm(sampled, axis=1), np.ones(5) / 5, "valid")
     assert trailing.max() > 1.5 * limit, "the press was meant to go over the force limit"
+    # the frames (the HUD's gauge) show the judged force, a 50 ms mean, not one tick's:
+    # the press's brief peak reaches the view smoothed
+    shown = [float(np.linalg.norm(f.tool_force)) for f in d.ch.frames]
+    print(f"raw peak {mags.max():.2f} N, judged peak {trailing.max():.2f} N, "
+          f"shown peak {max(shown):.2f} N")
+    assert max(shown) < 0.9 * mags.max()
     wait_for(lambda: "excessive_force" in d.ch.event_kinds())
     free = [f for f, m in zip(forces, mags, strict=True) if m <= 1e-3]
     assert all(f.penetration == 0.0 and not np.any(f.contact_normal) for f in free)

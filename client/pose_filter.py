@@ -31,8 +31,8 @@ class SentPoseFilter:
     def update(self, x: np.ndarray, dt_s: float) -> np.ndarray:
         x = np.asarray(x, dtype=np.float64)
         if self._x is None or self.tau_s == 0.0 or not np.all(np.isfinite(self._x)):
-            self._x = x.copy()
+            self._x = x.copy()  # x may be the caller's array
         else:
             alpha = dt_s / (self.tau_s + dt_s) if dt_s > 0.0 else 0.0
             self._x = self._x + alpha * (x - self._x)
-        return self._x.copy()
+        return self._x  # rebound each update, never changed in place: safe to hand out

@@ -62,8 +62,7 @@ class Attempt:
         self.tool_quaternion = np.array([0.0, 0.0, 0.0, 1.0])
         # Placed, not moved: a fresh scene's tool is at the origin, and a move would drag it
         # to the park position through the material over the first step (at m/s).
-        place = getattr(solver, "place_tool", None) or solver.set_tool_pose
-        place(self.scene_id, self.tool_position, self.tool_quaternion)
+        solver.place_tool(self.scene_id, self.tool_position, self.tool_quaternion)
 
     # ---- instrument ---------------------------------------------------------------------
     @property

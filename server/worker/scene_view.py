@@ -19,8 +19,6 @@ from typing import Any
 
 import numpy as np
 
-from .tooling import place_tool
-
 _PROPS = ("mass", "rest_density", "k_pressure", "k_adhesion", "viscosity")
 KIND_EMPTY = 0
 KIND_TOOL = 3
@@ -49,7 +47,9 @@ class SceneView:
         self._state: Any = None  # SceneState of the last tick
         self._state_time = 0.0  # its scene time, kept while the state is dropped
         self.real_id: int | None = solver.add_scene(spec)
-        place_tool(solver, self.real_id, self.tool_position, self.tool_quaternion)
+        # placed, not moved: a fresh scene's tool sits at the origin, and a move would
+        # drag it to the hand through the material over the first step
+        solver.place_tool(self.real_id, self.tool_position, self.tool_quaternion)
 
     # ------------------------------------------------------------ the Attempt's API
     @property
@@ -99,7 +99,7 @@ class SceneView:
         self.tool_position = np.asarray(position, np.float32).copy()
         self.tool_quaternion = np.asarray(quaternion, np.float32).copy()
         if self.real_id is not None:
-            place_tool(self._solver, self.real_id, position, quaternion)
+            self._solver.place_tool(self.real_id, position, quaternion)
 
     def read(self) -> dict[int, Any]:
         if self.state is None:
@@ -156,7 +156,7 @@ class SceneView:
         # EMPTY slots keep zero mass: the solver ignores them.
         self.time_offset += float(st.time)
         self.real_id = self._solver.add_scene(spec)
-        place_tool(self._solver, self.real_id, self.tool_position, self.tool_quaternion)
+        self._solver.place_tool(self.real_id, self.tool_position, self.tool_quaternion)
         self._state = None
         self._state_time = 0.0  # the new scene's clock starts at 0 after time_offset
 

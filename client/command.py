@@ -20,6 +20,7 @@ from .coupling import CouplingGains, UnsafeCoupling
 from .devices import ADAPTERS, DeviceUnavailable, make_device
 from .pose_filter import DEFAULT_POSE_SMOOTHING_S
 from .safety import WatchdogConfig
+from .timing import DEFAULT_SPIN_S
 
 
 def _vec3(text: str) -> tuple[float, float, float]:
@@ -29,14 +30,19 @@ def _vec3(text: str) -> tuple[float, float, float]:
     return parts[0], parts[1], parts[2]
 
 
-def _milliseconds(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = float("nan")
-    if not math.isfinite(value) or value < 0.0:
-        raise argparse.ArgumentTypeError(f"expected milliseconds >= 0, not {text!r}")
-    return value
+def _non_negative(unit: str):
+    """An argparse type: a finite number >= 0 in `unit`, with a clear error otherwise."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            value = float("nan")
+        if not math.isfinite(value) or value < 0.0:
+            raise argparse.ArgumentTypeError(f"expected {unit} >= 0, not {text!r}")
+        return value
+
+    return parse
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -63,10 +69,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--force-gain", type=float, default=1.0)
     parser.add_argument("--watchdog-ms", type=float, default=50.0)
     parser.add_argument("--ramp-in-ms", type=float, default=500.0)
-    parser.add_argument("--pose-smoothing-ms", type=_milliseconds,
+    parser.add_argument("--pose-smoothing-ms", type=_non_negative("milliseconds"),
                         default=DEFAULT_POSE_SMOOTHING_S * 1e3,
                         help="time constant of the low-pass on the pose sent to the server "
                              "(client/pose_filter.py), ms; 0: send the proxy as it is")
+    parser.add_argument("--spin-us", type=_non_negative("microseconds"),
+                        default=DEFAULT_SPIN_S * 1e6,
+                        help="busy-wait before each tick's deadline, us (the OS sleep "
+                             "overshoots by 50-100 us; less spin costs less CPU, e.g. when "
+                             "many clients share one host in a load test)")
     parser.add_argument("--trajectory", default="class1_fill",
                         help="sim device: built-in name or JSON file")
     parser.add_argument("--anchor", type=_vec3, default=None,
@@ -229,6 +240,7 @@ def run(args: argparse.Namespace) -> int:
         realtime_priority=0 if args.no_realtime else args.priority, cpu=args.cpu,
         follow_server_pace=args.pace == "auto",
         pose_smoothing_s=args.pose_smoothing_ms * 1e-3,
+        spin_s=args.spin_us * 1e-6,
     )
     client = HapticClient(config, device)
     try:

@@ -31,6 +31,7 @@ from .passivity import PassivityGuard
 from .pose_filter import DEFAULT_POSE_SMOOTHING_S, SentPoseFilter
 from .safety import SlewLimiter, Watchdog, WatchdogConfig, clamp_force
 from .timing import (
+    DEFAULT_SPIN_S,
     LoopStats,
     Pacer,
     RealtimeReport,
@@ -60,7 +61,7 @@ class ClientConfig:
     force_gain: float = 1.0  # device newtons per scene newton
     realtime_priority: int = 20  # SCHED_FIFO priority; 0 keeps normal scheduling
     cpu: int | None = None
-    spin_s: float = 0.0004
+    spin_s: float = DEFAULT_SPIN_S
     blend_max_s: float = 0.010
     blend_min_s: float = 0.003  # even 1 kHz updates blend over a few ticks
     max_force_rate: float = 1000.0  # N/s at the device: 1 N per millisecond

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 PR_SET_TIMERSLACK = 29  # linux/prctl.h
+DEFAULT_SPIN_S = 0.0004  # covers the OS sleep's usual 50-100 us overshoot with margin
 
 
 @dataclass
@@ -112,7 +113,7 @@ def undo_realtime() -> None:
 class Pacer:
     """Wakes the caller at t0 + k*period with sleep-then-spin."""
 
-    def __init__(self, rate_hz: float, spin_s: float = 0.0004) -> None:
+    def __init__(self, rate_hz: float, spin_s: float = DEFAULT_SPIN_S) -> None:
         if not 10.0 <= rate_hz <= 10000.0:
             raise ValueError(f"loop rate {rate_hz} Hz is outside 10-10000 Hz")
         self.period_ns = int(round(1e9 / rate_hz))

@@ -58,6 +58,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--exercise", default=kit.EXERCISE)
     p.add_argument("--machine", default=None, help="label of the machine in the record")
     p.add_argument("--notes", default="", help="free text kept in the record")
+    p.add_argument("--client-spin-us", type=float, default=None,
+                   help="the clients' busy-wait before each tick (fillsim client --spin-us); "
+                        "many clients on one host spin away its CPUs at the default 400 us")
     p.add_argument("--out", type=Path, default=RESULTS)
     args = p.parse_args(argv)
 
@@ -69,6 +72,9 @@ def main(argv: list[str] | None = None) -> int:
     served = kit.Served(tmp / "data", "loadlab", log_level="WARNING",
                         max_sessions=args.clients, device=args.device or
                         ("cpu" if on_cpu else None), scale=scale, substeps=substeps)
+    client_args: tuple[str, ...] = ()
+    if args.client_spin_us is not None:
+        client_args = (f"--spin-us={args.client_spin_us:g}",)
     t0 = time.monotonic()
     served.create_admin()
     served.start()
@@ -77,7 +83,8 @@ def main(argv: list[str] | None = None) -> int:
     rc = 1
     try:
         record = kit.run_load(served, args.clients, args.seconds,
-                              log=lambda s: print(s, flush=True), exercise=args.exercise)
+                              log=lambda s: print(s, flush=True), exercise=args.exercise,
+                              client_args=client_args)
     finally:
         stop_rc = served.stop()
     record["server_exit"] = stop_rc
@@ -85,6 +92,7 @@ def main(argv: list[str] | None = None) -> int:
                                          f"{os.cpu_count()} CPUs")
     record["python"] = platform.python_version()
     record["notes"] = args.notes
+    record["client_args"] = list(client_args)
     record["how"] = ("one fillsim client --device sim process per session (class1_fill "
                      "trajectory looped, 1 kHz, --no-realtime); step times and missed "
                      "ticks are the worker's per-session stats read over REST just before "

@@ -419,3 +419,19 @@ def test_sent_pose_is_the_proxy_low_passed():
     for bad in (-1.0, float("nan")):
         with pytest.raises(ValueError, match="smoothing"):
             SentPoseFilter(bad)
+
+
+def test_spin_option_in_microseconds(capsys):
+    import argparse
+
+    from fillsim.client.command import add_arguments
+    from fillsim.client.timing import DEFAULT_SPIN_S
+
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    assert parser.parse_args([]).spin_us == pytest.approx(DEFAULT_SPIN_S * 1e6)
+    assert parser.parse_args(["--spin-us", "100"]).spin_us == 100.0
+    for bad in ("-5", "inf", "lots"):
+        with pytest.raises(SystemExit):
+            parser.parse_args(["--spin-us", bad])
+        assert "microseconds >= 0" in capsys.readouterr().err

@@ -239,8 +239,10 @@ def start_attempt(served: Served, jwt: str, exercise: str = EXERCISE,
 
 
 def client_cmd(served: Served, started: dict[str, Any], seconds: float,
-               trajectory: str = "class1_fill", loop: bool = True) -> list[str]:
-    """`fillsim client --device sim` for one started session (JSON report on stdout)."""
+               trajectory: str = "class1_fill", loop: bool = True,
+               extra: tuple[str, ...] = ()) -> list[str]:
+    """`fillsim client --device sim` for one started session (JSON report on stdout);
+    `extra`: further client options."""
     cmd = [sys.executable, "-m", "fillsim.cli", "client", "--device", "sim",
            "--trajectory", trajectory, f"--server={started['zenoh_endpoints'][0]}",
            f"--lab={started['lab']}", f"--session={started['session_id']}",
@@ -252,7 +254,7 @@ def client_cmd(served: Served, started: dict[str, Any], seconds: float,
         cmd.append("--anchor=" + ",".join(f"{v:.6f}" for v in anchor))
     if loop:
         cmd.append("--loop")
-    return cmd
+    return cmd + list(extra)
 
 
 class ClientProcess:
@@ -357,7 +359,7 @@ def percentile(values: list[float], q: float) -> float | None:
 # ------------------------------------------------------------------ the load run
 
 def run_load(served: Served, n_clients: int, seconds: float, log=print,
-             exercise: str = EXERCISE) -> dict[str, Any]:
+             exercise: str = EXERCISE, client_args: tuple[str, ...] = ()) -> dict[str, Any]:
     """n students, one attempt each, one `fillsim client --device sim` process each for
     `seconds`, then every attempt ended over REST. Returns a record of what happened;
     asserts nothing (the caller decides what must hold)."""
@@ -366,7 +368,8 @@ def run_load(served: Served, n_clients: int, seconds: float, log=print,
     t0 = time.monotonic()
     started = {n: start_attempt(served, students[n].jwt, exercise) for n in names}
     log(f"load: {n_clients} attempts started in {time.monotonic() - t0:.1f} s")
-    clients = {n: ClientProcess(client_cmd(served, started[n], seconds)) for n in names}
+    clients = {n: ClientProcess(client_cmd(served, started[n], seconds, extra=client_args))
+               for n in names}
     mid: dict[str, dict[str, Any]] = {}
     time.sleep(min(seconds / 2, 30.0))
     for n in names:  # halfway: every session still live on the worker

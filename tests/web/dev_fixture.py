@@ -6,6 +6,10 @@ web uses) with a toy simulation streamed over the real binary FRAME/STATIC encod
 Not used by the committed browser tests, which run against the real server.
 
     .venv/bin/python tests/web/dev_fixture.py --port 8765
+
+With `--bench-particles N` every session is instead a render benchmark's scene
+(tests/benchmarks/render_bench.py): N filling particles packed in the cavity, every one
+moving in every frame, streamed at 60 frames/s.
 """
 
 import argparse
@@ -96,18 +100,18 @@ def _box_mesh():
     return np.array(v, np.float32), np.array(f, np.uint32)
 
 
-def _wall_particles():
-    g = np.arange(-CAV, CAV + 1e-9, SPACING)
-    floor = np.array([(x, y, -0.002 - SPACING / 2) for x in g for y in g])
-    zs = np.arange(-0.002, 0.0, SPACING)
+def _wall_particles(spacing: float = SPACING):
+    g = np.arange(-CAV, CAV + 1e-9, spacing)
+    floor = np.array([(x, y, -0.002 - spacing / 2) for x in g for y in g])
+    zs = np.arange(-0.002, 0.0, spacing)
     sides = []
     for z in zs:
         for t in g:
             sides += [
-                (t, -CAV - SPACING / 2, z),
-                (t, CAV + SPACING / 2, z),
-                (-CAV - SPACING / 2, t, z),
-                (CAV + SPACING / 2, t, z),
+                (t, -CAV - spacing / 2, z),
+                (t, CAV + spacing / 2, z),
+                (-CAV - spacing / 2, t, z),
+                (CAV + spacing / 2, t, z),
             ]
     return np.concatenate([floor, np.array(sides)]).astype(np.float32)
 
@@ -285,7 +289,92 @@ class ToySim:
         }
 
 
-def create_app() -> FastAPI:
+def bench_spacing(n: int) -> float:
+    """Particle spacing that packs n particles into the cavity (a finer scene for more)."""
+    return (2 * CAV * 2 * CAV * 0.002 / n) ** (1 / 3)
+
+
+class BenchSim(ToySim):
+    """A render benchmark's scene: n particles on a lattice filling the cavity, each
+    jiggling around its site with its own phase so that every one moves in every frame
+    (the worst case of a live stream); the tool circles above. The motion loops over
+    PERIOD frames, quantised once, so the fixture spends its CPU on sending, not on
+    computing, and leaves the (shared) cores to the browser being measured. A frame's
+    sim_time is the wall-clock time since the session started, at encoding: a viewer on
+    the same machine can tell how old a frame is when it draws it."""
+
+    PERIOD = 60
+
+    def __init__(self, n: int, *args):
+        super().__init__(*args)
+        s = bench_spacing(n)
+        k = int(2 * CAV / s)
+        i = np.arange(n)
+        site = np.stack(
+            [
+                -CAV + s / 2 + (i % k) * s,
+                -CAV + s / 2 + (i // k % k) * s,
+                -0.002 + s / 2 + (i // (k * k)) * s,
+            ],
+            axis=1,
+        )
+        rng = np.random.default_rng(n)
+        phase = rng.uniform(0, 2 * np.pi, (n, 3))
+        amp = 0.25 * s
+        self.frames_q = [
+            wire.quantise(
+                (site + amp * np.sin(phase + 2 * np.pi * f / self.PERIOD)).astype(np.float32),
+                LO,
+                HI,
+            )
+            for f in range(self.PERIOD)
+        ]
+        self.pos = site.astype(np.float32)
+        # four increments by height, so the palette shows as in a layered filling
+        layer = (site[:, 2] - site[:, 2].min()) / max(np.ptp(site[:, 2]), 1e-9)
+        self.state = (1 + np.minimum(layer * 4, 3)).astype(np.uint8)
+        self.idx = np.arange(n, dtype=np.uint32)
+        self.fixed_metrics = super().metrics()
+        self.k = 0
+
+    def step(self, dt: float):
+        if self.status != "running":
+            return
+        self.t += dt
+        a = 2 * np.pi * self.t / 2.0
+        self.tool = np.array([0.0015 * np.cos(a), 0.0015 * np.sin(a), 0.0015], np.float32)
+
+    def metrics(self):
+        return self.fixed_metrics
+
+    def frame(self, keyframe: bool, last_q) -> tuple[bytes, np.ndarray]:
+        q = self.frames_q[self.k % self.PERIOD]
+        self.k += 1
+        self.seq += 1
+        fill, void, over = self.fixed_metrics
+        data = wire.encode_frame(
+            self.seq,
+            sim_time=time.time() - self.started_at,
+            bounds_lo=LO,
+            bounds_hi=HI,
+            indices=self.idx,
+            quantised=q,
+            state=self.state,
+            n_slots=len(q),
+            tool_position=self.tool,
+            tool_force=self.force,
+            fill=fill,
+            void_volume=void,
+            overfill_volume=over,
+            time_left=max(0.0, 600.0 - self.t),
+            flags=wire.FRAME_KEYFRAME if keyframe else 0,
+        )
+        return data, q
+
+
+def create_app(bench_particles: int | None = None) -> FastAPI:
+    """The stand-in hub; with `bench_particles`, sessions are BenchSim scenes of that size."""
+
     @contextlib.asynccontextmanager
     async def lifespan(_app):
         task = asyncio.create_task(stepper())
@@ -298,11 +387,12 @@ def create_app() -> FastAPI:
     sims: dict[str, ToySim] = {}
     finished: list[ToySim] = []
     mesh_v, mesh_f = _box_mesh()
+    wall_spacing = bench_spacing(bench_particles) if bench_particles else SPACING
     static = wire.encode_static(
         0,
         bounds_lo=LO,
         bounds_hi=HI,
-        wall_positions=_wall_particles(),
+        wall_positions=_wall_particles(wall_spacing),
         vertices=mesh_v,
         faces=mesh_f,
     )
@@ -381,7 +471,8 @@ def create_app() -> FastAPI:
     @app.post("/api/sessions", operation_id="start_session")
     def start(body: dict, u: CurrentUser):
         sid = secrets.token_urlsafe(8).replace("-", "x")
-        s = ToySim(sid, u["id"], body["exercise"], len(sims) + len(finished) + 1)
+        args = (sid, u["id"], body["exercise"], len(sims) + len(finished) + 1)
+        s = BenchSim(bench_particles, *args) if bench_particles else ToySim(*args)
         sims[sid] = s
         return {
             "session_id": sid,
@@ -570,11 +661,15 @@ def create_app() -> FastAPI:
         rate = 4.0 if ws.query_params.get("rate") == "low" else 60.0
         try:
             k, last_q = 0, None
+            due = time.monotonic()
             while True:
                 data, last_q = s.frame(k % int(rate) == 0, last_q)
                 await ws.send_bytes(data)
                 k += 1
-                await asyncio.sleep(1 / rate)
+                # a deadline schedule keeps the nominal rate (a plain sleep drifts below it);
+                # a viewer that fell behind gets the next frame at once, not a burst
+                due = max(due + 1 / rate, time.monotonic() - 1 / rate)
+                await asyncio.sleep(max(0.0, due - time.monotonic()))
         except (WebSocketDisconnect, RuntimeError):
             return
 
@@ -594,8 +689,15 @@ def main() -> None:
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--port", type=int, default=8765)
+    ap.add_argument(
+        "--bench-particles",
+        type=int,
+        default=None,
+        help="stream a render benchmark's scene of this many particles, all moving",
+    )
     args = ap.parse_args()
-    uvicorn.run(create_app(), host="127.0.0.1", port=args.port, log_level="warning")
+    app = create_app(args.bench_particles)
+    uvicorn.run(app, host="127.0.0.1", port=args.port, log_level="warning")
 
 
 if __name__ == "__main__":

@@ -155,8 +155,8 @@ class Lifecycle:
         s.frames.force_keyframe()
         self.loop.event(s, "resumed", {"reason": reason})
 
-    def reset(self, s: LiveSession) -> None:
-        """Rebuild the scene to the exercise's start; the session keeps its id and token."""
+    def _rebuild_scene(self, s: LiveSession) -> None:
+        """A fresh scene of the exercise, running, with the tool back at its start."""
         s.view.close()
         s.view, s.attempt = self._new_view(s.blueprint)
         s.status = SessionStatus.RUNNING
@@ -164,8 +164,12 @@ class Lifecycle:
         s.target_position = np.asarray(s.blueprint.tool_position, np.float32).copy()
         s.target_quaternion = np.asarray(s.blueprint.tool_quaternion, np.float32).copy()
         s.contact.reset()
-        s.telemetry.reset()
         s.frames.force_keyframe()
+
+    def reset(self, s: LiveSession) -> None:
+        """Rebuild the scene to the exercise's start; the session keeps its id and token."""
+        self._rebuild_scene(s)
+        s.telemetry.reset()
         s.last_scores = None
         s.running_wall_s = 0.0
         s.advanced_t = 0.0
@@ -189,14 +193,7 @@ class Lifecycle:
     # ------------------------------------------------------------------ replay
     def replay_rebuild(self, s: LiveSession, offset: float) -> None:
         """A replay's scene starts again (a recorded reset, or a seek back to 0)."""
-        s.view.close()
-        s.view, s.attempt = self._new_view(s.blueprint)
-        s.status = SessionStatus.RUNNING
-        s.pause_reason = None
-        s.target_position = np.asarray(s.blueprint.tool_position, np.float32).copy()
-        s.target_quaternion = np.asarray(s.blueprint.tool_quaternion, np.float32).copy()
-        s.contact.reset()
-        s.frames.force_keyframe()
+        self._rebuild_scene(s)
         s.advanced_t = 0.0
         s.replay.offset = offset
 

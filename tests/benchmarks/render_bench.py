@@ -170,7 +170,7 @@ def _kind(pid: int) -> str:
         return "gone"
     m = re.search(r"--type=([a-z-]+)", cmd)
     if "chrom" not in cmd:
-        return "other"
+        return "playwright"  # its node driver, our only other child
     return m.group(1) if m else "browser"
 
 
@@ -180,7 +180,8 @@ def own_cpu(server_pid: int) -> dict[str, float]:
     for d in Path("/proc").iterdir():
         if d.name.isdigit() and (st := _stat(int(d.name))):
             stats[int(d.name)] = st
-    me, out = os.getpid(), {"fixture": 0.0}
+    me = os.getpid()
+    out = {"fixture": 0.0, "bench": stats.get(me, (0, 0.0))[1]}
     for pid, (_, cpu) in stats.items():
         p = pid
         while p in stats and p not in (me, 1, 0):
@@ -193,10 +194,11 @@ def own_cpu(server_pid: int) -> dict[str, float]:
     return out
 
 
-def cpu_ticks() -> tuple[int, int]:
-    """(all, stolen) jiffies of the machine: a VM's steal shows the host taking cores."""
+def cpu_ticks() -> tuple[int, int, int]:
+    """(all, busy, stolen) jiffies of the machine: busy less our own processes is what
+    others used meanwhile; a VM's steal shows the host taking cores."""
     f = [int(x) for x in Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:]]
-    return sum(f[:8]), f[7]
+    return sum(f[:8]), f[0] + f[1] + f[2] + f[5] + f[6], f[7]
 
 
 def busiest_others(seconds: float = 1.0, top: int = 5) -> list[dict]:
@@ -289,14 +291,15 @@ def measure(page, server_pid: int, seconds: float, continuous: bool) -> dict:
     page.evaluate(START_JS, continuous)
     page.wait_for_timeout(1000)  # settle into the mode before timing it
     page.evaluate(START_JS, continuous)
-    cpu0, load0, ticks0 = own_cpu(server_pid), os.getloadavg()[0], cpu_ticks()
+    cpu0, load0, ticks0, t0 = own_cpu(server_pid), os.getloadavg()[0], cpu_ticks(), time.time()
     page.wait_for_timeout(seconds * 1000)
-    cpu1, ticks1 = own_cpu(server_pid), cpu_ticks()
+    cpu1, ticks1, wall = own_cpu(server_pid), cpu_ticks(), time.time() - t0
     raw = page.evaluate(STOP_JS)
     secs = raw["seconds"]
     draws = len(raw["draws"])
     gaps = np.diff(raw["draws"]) if draws > 2 else np.array([np.nan])
-    cores = {k: round((cpu1.get(k, 0.0) - v) / secs, 3) for k, v in cpu0.items()}
+    cores = {k: round((cpu1.get(k, 0.0) - v) / wall, 3) for k, v in cpu0.items()}
+    busy = (ticks1[1] - ticks0[1]) / CLK_TCK / wall
 
     def pct(xs: list[float], q: float) -> float:
         return round(float(np.percentile(xs, q)), 1) if xs else float("nan")
@@ -322,7 +325,8 @@ def measure(page, server_pid: int, seconds: float, continuous: bool) -> dict:
         "js_ms_sync_per_upload": mean(raw["syncMs"]),
         "js_ms_render_call_per_draw": mean(raw["renderMs"]),
         "cpu_cores_used": cores,  # CPU seconds per second, per Chromium process type
-        "steal_fraction": round((ticks1[1] - ticks0[1]) / max(ticks1[0] - ticks0[0], 1), 3),
+        "other_processes_cores": round(max(busy - sum(cores.values()), 0.0), 3),
+        "steal_fraction": round((ticks1[2] - ticks0[2]) / max(ticks1[0] - ticks0[0], 1), 3),
         "load_1min_at_start": round(load0, 2),
     }
 
@@ -410,7 +414,7 @@ def print_table(record: dict) -> None:
     print(f"canvas {record['canvas']} (tiny {record['tiny_canvas']}), stream 60 frames/s\n")
     head = (
         f"{'particles':>9} {'phase':<19} {'drawn/s':>7} {'recv/s':>6} {'p50 ms':>7} {'p99 ms':>7}"
-        f" {'age p50':>7} {'decode':>6} {'render':>6} {'page':>5} {'gpu':>5}"
+        f" {'age p50':>7} {'decode':>6} {'render':>6} {'page':>5} {'gpu':>5} {'others':>6}"
     )
     print(head + "\n" + " " * 56 + "(JS ms per call) (CPU cores)")
     print("-" * len(head))
@@ -424,7 +428,7 @@ def print_table(record: dict) -> None:
                 f" {r['frame_ms_p99']:>7.1f} {r['age_ms_p50']:>7.0f}"
                 f" {r['js_ms_decode_apply_per_message']:>6.2f}"
                 f" {r['js_ms_render_call_per_draw']:>6.2f} {cores.get('renderer', 0):>5.2f}"
-                f" {cores.get('gpu-process', 0):>5.2f}"
+                f" {cores.get('gpu-process', 0):>5.2f} {r['other_processes_cores']:>6.2f}"
             )
 
 

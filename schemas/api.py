@@ -251,6 +251,18 @@ class PoseInput(_Request):
         return self
 
 
+class FrameAck(_Request):
+    """A viewer's receipt on the frames WebSocket (a text message): it has applied the
+    FRAME with this sequence number. Once a viewer sends one, the hub keeps at most
+    FRAME_ACK_WINDOW frames unacknowledged, so a slow viewer's frames fold into the latest
+    state on the hub instead of queueing in socket buffers."""
+
+    ack: int = Field(ge=0, le=2**32 - 1)
+
+
+FRAME_ACK_WINDOW = 2  # frames in flight past the last receipt: 60 frames/s up to ~30 ms RTT
+
+
 class ForceReading(_Reply):
     answers_seq: int
     flags: int

@@ -9,6 +9,7 @@ import time
 
 import pytest
 from fillsim.schemas import wire
+from fillsim.schemas.api import FRAME_ACK_WINDOW, FrameAck
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
@@ -112,6 +113,56 @@ def test_slow_viewer_gets_latest_not_a_queue(hub, attempt):
         assert elapsed >= 0.9  # 2 frames/s
         # Each thumbnail frame folds everything since the last one: all moved particles.
         assert len(frames[-1].indices) == 200
+
+
+def test_acknowledging_viewer_has_at_most_the_window_in_flight(hub, attempt):
+    """A viewer that sends receipts gets no more than FRAME_ACK_WINDOW frames past its last
+    one, however long it takes (a busy browser); its next receipt brings one frame with
+    the latest state, everything it missed folded in."""
+    sid = attempt["session_id"]
+    url = ws_url(hub, f"/api/sessions/{sid}/frames?token={hub.tokens['alice']}")
+    with connect(url, open_timeout=10) as ws:
+        wire.decode_static(ws.recv(timeout=10))
+        first = wire.decode_frame(ws.recv(timeout=10))
+        ws.send(FrameAck(ack=first.seq).model_dump_json())
+        held: list[wire.Frame] = []
+        deadline = time.monotonic() + 1.5  # ~90 frames published meanwhile at 60 Hz
+        while time.monotonic() < deadline:
+            try:
+                data = ws.recv(timeout=max(0.01, deadline - time.monotonic()))
+            except TimeoutError:
+                break
+            held.append(wire.decode_frame(data))
+        # up to the window past the receipt (one more may have left before it arrived)
+        assert 1 <= len(held) <= FRAME_ACK_WINDOW + 1, [f.seq for f in held]
+        with pytest.raises(TimeoutError):  # and then nothing while no receipt comes
+            ws.recv(timeout=0.5)
+        ws.send(FrameAck(ack=held[-1].seq).model_dump_json())
+        caught_up = wire.decode_frame(ws.recv(timeout=5))
+        assert caught_up.seq == held[-1].seq + 1
+        # every particle moved while it waited (each frame moves a tenth of them)
+        assert len(caught_up.indices) == 200
+        assert caught_up.sim_time >= held[-1].sim_time + 1.0
+
+
+def test_bad_receipt_is_answered_and_the_stream_goes_on(hub, attempt):
+    sid = attempt["session_id"]
+    url = ws_url(hub, f"/api/sessions/{sid}/frames?token={hub.tokens['alice']}")
+    with connect(url, open_timeout=10) as ws:
+        wire.decode_static(ws.recv(timeout=10))
+        for bad in ('{"ack": -1}', "hello", '{"ack": 1, "more": 2}'):
+            ws.send(bad)
+        answers, frames = [], 0
+        deadline = time.monotonic() + 5
+        while (len(answers) < 3 or frames < 5) and time.monotonic() < deadline:
+            data = ws.recv(timeout=5)
+            if isinstance(data, str):
+                answers.append(data)
+            else:
+                wire.decode_frame(data)
+                frames += 1
+        assert len(answers) == 3 and all("FrameAck" in a for a in answers)
+        assert frames >= 5  # a viewer without valid receipts streams as before
 
 
 def test_frames_refused_for_others(hub, attempt):

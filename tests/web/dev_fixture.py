@@ -18,6 +18,7 @@ import contextlib
 import math
 import secrets
 import time
+from collections import deque
 from pathlib import Path
 from typing import Annotated
 
@@ -27,6 +28,8 @@ from fastapi.responses import JSONResponse
 from fastapi.security import OAuth2PasswordBearer
 from fastapi.staticfiles import StaticFiles
 from fillsim.schemas import wire
+from fillsim.schemas.api import FRAME_ACK_WINDOW
+from fillsim.server.api.routes.live import Receipts, read_receipts
 
 ROOT = Path(__file__).resolve().parents[2]
 WEB = ROOT / "web"
@@ -659,12 +662,20 @@ def create_app(bench_particles: int | None = None) -> FastAPI:
         await ws.accept()
         await ws.send_bytes(static)
         rate = 4.0 if ws.query_params.get("rate") == "low" else 60.0
+        # the hub's flow control: a viewer sending receipts has at most the window in flight
+        receipts, receipt = Receipts(), asyncio.Event()
+        reader = asyncio.create_task(read_receipts(ws, receipts, receipt))
+        in_flight: deque[int] = deque()
         try:
             k, last_q = 0, None
             due = time.monotonic()
-            while True:
-                data, last_q = s.frame(k % int(rate) == 0, last_q)
-                await ws.send_bytes(data)
+            while not reader.done():
+                while in_flight and in_flight[0] <= receipts.acked:
+                    in_flight.popleft()
+                if receipts.acked < 0 or len(in_flight) < FRAME_ACK_WINDOW:
+                    data, last_q = s.frame(k % int(rate) == 0, last_q)
+                    await ws.send_bytes(data)
+                    in_flight.append(s.seq)
                 k += 1
                 # a deadline schedule keeps the nominal rate (a plain sleep drifts below it);
                 # a viewer that fell behind gets the next frame at once, not a burst
@@ -672,6 +683,8 @@ def create_app(bench_particles: int | None = None) -> FastAPI:
                 await asyncio.sleep(max(0.0, due - time.monotonic()))
         except (WebSocketDisconnect, RuntimeError):
             return
+        finally:
+            reader.cancel()
 
     async def stepper():
         while True:

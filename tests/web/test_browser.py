@@ -91,6 +91,11 @@ def test_frames_keep_arriving(student_page):
     later = page.evaluate("[window.__fillsim.frames, window.__fillsim.lastFrame.seq]")
     assert later[0] > first[0] + 5, f"frames {first} -> {later}"
     assert later[1] > first[1]
+    # the page acknowledges what it applied (the hub's flow control), and the hub took it
+    acks, refused, received = page.evaluate(
+        "[window.__fillsim.stream.acksSent, window.__fillsim.stream.refusedReceipts,"
+        " window.__fillsim.stream.framesReceived]")
+    assert acks >= received - 1 and acks > 5 and refused == 0, (acks, refused, received)
 
 
 def test_stream_reconnects_after_a_drop(student_page):

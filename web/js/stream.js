@@ -30,6 +30,8 @@ export class FrameStream {
     this.framesReceived = 0;
     this.bytesReceived = 0;
     this.decodeErrors = 0;
+    this.acksSent = 0;
+    this.refusedReceipts = 0;
     this.lastFrameAt = 0;
     this.lastSeq = null;
     this.paused = false;
@@ -72,7 +74,11 @@ export class FrameStream {
   }
 
   _message(data) {
-    if (typeof data === "string") return; // no text messages in this protocol yet
+    if (typeof data === "string") { // the hub's only text: why it refused a receipt
+      this.refusedReceipts++;
+      console.warn("FillSim: the frame stream says:", data);
+      return;
+    }
     this.bytesReceived += data.byteLength;
     let type;
     try {
@@ -89,10 +95,21 @@ export class FrameStream {
         this.ended = (frame.flags & (this.wire.flags.FRAME_ENDED ?? 4)) !== 0;
         if (this.status !== "live") this._setStatus(this.ended ? "ended" : "live");
         this.onFrame(frame);
+        this._acknowledge(frame.seq);
       }
     } catch (err) {
       this.decodeErrors++;
       console.warn(`FillSim: dropped a ${type ?? "bad"} message:`, err.message);
+    }
+  }
+
+  // A FrameAck (schemas/api.py) once the frame is applied: the hub then keeps only a
+  // couple of frames in flight, so when this page falls behind, the states it missed fold
+  // into the next frame on the hub instead of queueing here and showing seconds-old paste.
+  _acknowledge(seq) {
+    if (this.ws && this.ws.readyState === WebSocket.OPEN) {
+      this.ws.send(JSON.stringify({ ack: seq }));
+      this.acksSent++;
     }
   }
 

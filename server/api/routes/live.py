@@ -2,6 +2,9 @@
 
 `/api/sessions/{sid}/frames?token=<jwt>&rate=<Hz>` sends the STATIC scene once, then
 whenever the socket is free one FRAME with everything the viewer lacks (latest wins).
+A viewer that acknowledges frames (FrameAck text messages) has at most FRAME_ACK_WINDOW
+of them in flight: a free socket only means the kernel took the bytes, and a slow
+browser would otherwise see seconds-old states from its receive queue.
 `/api/sessions/{sid}/drive?token=<jwt>` takes JSON PoseInput messages from the
 session's own student and answers each with a JSON PoseAccepted (latest force).
 Refusals close the socket with 4401 (no valid token), 4403 (not yours), 4404 (no such
@@ -16,10 +19,11 @@ import json
 import logging
 import math
 import time
+from dataclasses import dataclass
 
 from fastapi import APIRouter, Query, WebSocket, WebSocketDisconnect
 from fillsim.schemas import wire
-from fillsim.schemas.api import PoseAccepted, PoseInput
+from fillsim.schemas.api import FRAME_ACK_WINDOW, FrameAck, PoseAccepted, PoseInput
 from fillsim.server.api.deps import can_see_student, user_from_token
 from fillsim.server.api.routes.sessions import force_reading
 from fillsim.server.hub import HubError
@@ -62,13 +66,35 @@ def _authorise(websocket: WebSocket, session_id: str, token: str, own_only: bool
             conn.info.pop("read_only", None)
 
 
-async def _drain(websocket: WebSocket) -> None:
-    """Read (and ignore) what a viewer sends; returns when it disconnects."""
+@dataclass
+class Receipts:
+    """What a viewer has acknowledged (FrameAck): flow control starts with its first."""
+
+    acked: int = -1  # highest FRAME seq the viewer has applied; -1: it sends no receipts
+
+    def window_full(self, sent_seq: int) -> bool:
+        return self.acked >= 0 and sent_seq - self.acked >= FRAME_ACK_WINDOW
+
+
+async def read_receipts(websocket: WebSocket, receipts: Receipts,
+                         changed: asyncio.Event) -> None:
+    """Read the viewer's FrameAck messages until it disconnects; a receipt wakes the
+    sender (it may be holding back frames for it). Anything else is answered with an
+    error text and otherwise ignored."""
     try:
         while True:
             message = await websocket.receive()
             if message["type"] == "websocket.disconnect":
                 return
+            try:
+                ack = FrameAck.model_validate_json(message.get("text") or message["bytes"])
+            except (ValidationError, KeyError, TypeError):
+                await websocket.send_text(json.dumps(
+                    {"error": 'expected a FrameAck: {"ack": <FRAME seq>}'}))
+                continue
+            if ack.ack > receipts.acked:
+                receipts.acked = ack.ack
+                changed.set()
     except (WebSocketDisconnect, RuntimeError):
         return
 
@@ -100,7 +126,8 @@ async def session_frames(
     loop = asyncio.get_running_loop()
     changed = asyncio.Event()
     cursor = ViewerCursor()
-    receiver = asyncio.create_task(_drain(websocket))
+    receipts = Receipts()
+    receiver = asyncio.create_task(read_receipts(websocket, receipts, changed))
     view.watch(loop, changed)
     try:
         await websocket.send_bytes(static)
@@ -112,6 +139,8 @@ async def session_frames(
                 waiter.cancel()
                 return
             changed.clear()
+            if receipts.window_full(cursor.seq):
+                continue  # its receipt sets `changed`; what changes meanwhile folds
             sent_at = time.monotonic()
             data = view.diff(cursor)
             if data is not None:

@@ -47,17 +47,12 @@ import httpx
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "tests" / "web"))
+
+from chromium import CHROMIUM, CHROMIUM_ARGS  # noqa: E402 - the web tests' own launch
+
 OUT = ROOT / "tests" / "benchmarks" / "results" / "render"
-CHROMIUM = "/usr/bin/chromium"
-BASE_ARGS = [  # as tests/web/conftest.py: software WebGL by SwiftShader
-    "--no-sandbox",
-    "--use-gl=swiftshader",
-    "--enable-unsafe-swiftshader",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
+BASE_ARGS = CHROMIUM_ARGS  # as the web tests: software WebGL by SwiftShader
 UNCAPPED_ARGS = ["--disable-gpu-vsync", "--disable-frame-rate-limit"]
 CLK_TCK = os.sysconf("SC_CLK_TCK")
 

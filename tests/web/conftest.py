@@ -16,18 +16,10 @@ from pathlib import Path
 import httpx
 import pytest
 
+from .chromium import CHROMIUM, CHROMIUM_ARGS  # noqa: F401 - also imported from here
+
 ROOT = Path(__file__).resolve().parents[2]
 ARTIFACTS = ROOT / "test-artifacts" / "web"
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--use-gl=swiftshader",
-    "--enable-unsafe-swiftshader",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
 LAB = "weblab"
 PASSWORD = "web-test-password-1"
 WORKER_SCALE = 0.12  # particles enough to see, few enough for Warp's CPU device

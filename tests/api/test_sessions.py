@@ -10,6 +10,7 @@ import time
 import pytest
 from fillsim.schemas import wire
 from fillsim.schemas.api import FRAME_ACK_WINDOW, FrameAck
+from fillsim.server.api.routes.live import RECEIPT_WAIT_S
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
@@ -126,7 +127,7 @@ def test_acknowledging_viewer_has_at_most_the_window_in_flight(hub, attempt):
         first = wire.decode_frame(ws.recv(timeout=10))
         ws.send(FrameAck(ack=first.seq).model_dump_json())
         held: list[wire.Frame] = []
-        deadline = time.monotonic() + 1.5  # ~90 frames published meanwhile at 60 Hz
+        deadline = time.monotonic() + 1.0  # ~60 frames published meanwhile at 60 Hz
         while time.monotonic() < deadline:
             try:
                 data = ws.recv(timeout=max(0.01, deadline - time.monotonic()))
@@ -143,6 +144,15 @@ def test_acknowledging_viewer_has_at_most_the_window_in_flight(hub, attempt):
         # every particle moved while it waited (each frame moves a tenth of them)
         assert len(caught_up.indices) == 200
         assert caught_up.sim_time >= held[-1].sim_time + 1.0
+        # receipts that stop for good: once the window is full again, the latest state
+        # still comes every RECEIPT_WAIT_S (a stuck page is a slow thumbnail, not frozen)
+        late, arrived = [], []
+        for _ in range(3):
+            late.append(wire.decode_frame(ws.recv(timeout=3 * RECEIPT_WAIT_S)))
+            arrived.append(time.monotonic())
+        gap = arrived[2] - arrived[1]
+        assert RECEIPT_WAIT_S * 0.8 <= gap <= RECEIPT_WAIT_S * 1.5, gap
+        assert late[2].seq == late[1].seq + 1 and len(late[2].indices) == 200
 
 
 def test_bad_receipt_is_answered_and_the_stream_goes_on(hub, attempt):

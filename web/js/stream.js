@@ -94,8 +94,11 @@ export class FrameStream {
         this.paused = (frame.flags & (this.wire.flags.FRAME_PAUSED ?? 2)) !== 0;
         this.ended = (frame.flags & (this.wire.flags.FRAME_ENDED ?? 4)) !== 0;
         if (this.status !== "live") this._setStatus(this.ended ? "ended" : "live");
-        this.onFrame(frame);
-        this._acknowledge(frame.seq);
+        try {
+          this.onFrame(frame);
+        } finally { // a page that fails on one frame still takes the next ones
+          this._acknowledge(frame.seq);
+        }
       }
     } catch (err) {
       this.decodeErrors++;

@@ -36,6 +36,9 @@ router = APIRouter()
 
 MAX_RATE_HZ = 60.0
 MIN_RATE_HZ = 0.2
+# A viewer whose receipts stopped (a lost one, a stuck page) still gets the latest state
+# this often, as a slow thumbnail, instead of a frozen view.
+RECEIPT_WAIT_S = 2.0
 
 
 def _authorise(websocket: WebSocket, session_id: str, token: str, own_only: bool):
@@ -129,22 +132,32 @@ async def session_frames(
     receipts = Receipts()
     receiver = asyncio.create_task(read_receipts(websocket, receipts, changed))
     view.watch(loop, changed)
+    last_sent = time.monotonic()
+    timeout: float | None = None
     try:
         await websocket.send_bytes(static)
         while True:
             waiter = asyncio.create_task(changed.wait())
-            done, _ = await asyncio.wait({waiter, receiver},
+            done, _ = await asyncio.wait({waiter, receiver}, timeout=timeout,
                                          return_when=asyncio.FIRST_COMPLETED)
             if receiver in done:
                 waiter.cancel()
                 return
-            changed.clear()
-            if receipts.window_full(cursor.seq):
-                continue  # its receipt sets `changed`; what changes meanwhile folds
+            if waiter in done:
+                changed.clear()
+            else:
+                waiter.cancel()  # a receipt is overdue: send the latest state anyway
+            timeout = None
+            held_s = time.monotonic() - last_sent
+            if receipts.window_full(cursor.seq) and held_s < RECEIPT_WAIT_S:
+                # its receipt sets `changed`; what changes meanwhile folds
+                timeout = RECEIPT_WAIT_S - held_s
+                continue
             sent_at = time.monotonic()
             data = view.diff(cursor)
             if data is not None:
                 await websocket.send_bytes(data)  # waits while the socket is busy
+                last_sent = sent_at
                 hub.counters.frames_sent += 1
                 if view.latest is not None and view.latest.flags & wire.FRAME_ENDED \
                         and cursor.version == view.version:

@@ -253,6 +253,11 @@ class ToySim:
         else:
             moved = np.any(q != last_q, axis=1)
             idx = np.nonzero(moved)[0].astype(np.uint32)
+        return self._encode(self.t, idx, q[idx], self.state[idx], n, keyframe), q
+
+    def _encode(self, sim_time: float, idx, quantised, state, n_slots: int,
+                keyframe: bool) -> bytes:
+        """The next FRAME of this session with these slots, its tool and its scores."""
         fill, void, over = self.metrics()
         flags = (wire.FRAME_KEYFRAME if keyframe else 0) | (
             wire.FRAME_ENDED if self.status == "ended" else 0
@@ -260,13 +265,13 @@ class ToySim:
         self.seq += 1
         return wire.encode_frame(
             self.seq,
-            sim_time=self.t,
+            sim_time=sim_time,
             bounds_lo=LO,
             bounds_hi=HI,
             indices=idx,
-            quantised=q[idx],
-            state=self.state[idx],
-            n_slots=n,
+            quantised=quantised,
+            state=state,
+            n_slots=n_slots,
             tool_position=self.tool,
             tool_force=self.force,
             fill=fill,
@@ -274,7 +279,7 @@ class ToySim:
             overfill_volume=over,
             time_left=max(0.0, 600.0 - self.t),
             flags=flags,
-        ), q
+        )
 
     def attempt(self):
         return {
@@ -353,25 +358,8 @@ class BenchSim(ToySim):
     def frame(self, keyframe: bool, last_q) -> tuple[bytes, np.ndarray]:
         q = self.frames_q[self.k % self.PERIOD]
         self.k += 1
-        self.seq += 1
-        fill, void, over = self.fixed_metrics
-        data = wire.encode_frame(
-            self.seq,
-            sim_time=time.time() - self.started_at,
-            bounds_lo=LO,
-            bounds_hi=HI,
-            indices=self.idx,
-            quantised=q,
-            state=self.state,
-            n_slots=len(q),
-            tool_position=self.tool,
-            tool_force=self.force,
-            fill=fill,
-            void_volume=void,
-            overfill_volume=over,
-            time_left=max(0.0, 600.0 - self.t),
-            flags=wire.FRAME_KEYFRAME if keyframe else 0,
-        )
+        data = self._encode(time.time() - self.started_at, self.idx, q, self.state, len(q),
+                            keyframe)
         return data, q
 
 

@@ -6,6 +6,12 @@ sum exceeds a graph replay by the launch gaps, which is itself part of the pictu
 Labels: zero/clear (memsets), keys (tool placement, fast flags, cell keys), mark (cells
 near fast particles), sort (radix sort + cell-start scan), density, forces, finish
 (integration, tool force).
+
+On CUDA it also times each op inside a CUDA graph (`--graph`, on by default there): a graph
+of the op repeated REPEATS times, replayed, divided by REPEATS. That is the op's share of
+a replayed step, launch gap included, which the eager figures (a sync each) hide; the
+radix sort and the scan are timed apart there. The figures of ops that change the state
+(keys, finish) are costs of the same work, not of a valid simulation.
 """
 
 from __future__ import annotations
@@ -18,10 +24,44 @@ import numpy as np
 import warp as wp
 
 LABELS = ("zero", "clear", "keys", "mark", "sort", "density", "forces", "finish")
+REPEATS = 20
+
+
+def _replay_us(dev, fns: list, repeats: int = REPEATS, samples: int = 15) -> float:
+    """Median us of one pass over fns inside a CUDA graph of `repeats` passes."""
+    with wp.ScopedCapture(device=dev) as cap:
+        for _ in range(repeats):
+            for fn in fns:
+                fn()
+    wp.capture_launch(cap.graph)
+    wp.synchronize_device(dev)
+    out = []
+    for _ in range(samples):
+        t0 = time.perf_counter()
+        wp.capture_launch(cap.graph)
+        wp.synchronize_device(dev)
+        out.append(time.perf_counter() - t0)
+    return float(np.median(out)) / repeats * 1e6
+
+
+def graph_profile(solver, dev) -> dict[str, float]:
+    """Each op's cost inside a CUDA graph, and the whole substep's."""
+    parity = solver._substeps_done % 2
+    ops = solver._ops.get(parity) or solver._substep_ops(parity)
+    solver._capture(parity, ops)  # loads the modules and warms the sort's scratch memory
+    a, T = solver._arrays, solver._total
+    by_label = dict(zip(LABELS, ops, strict=True))
+    fns = {label: [op] for label, op in by_label.items() if label != "sort"}
+    fns["sort:radix"] = [lambda: wp.utils.radix_sort_pairs(a["keys"], a["order"], T, 0,
+                                                           solver._key_bits)]
+    fns["sort:scan"] = [lambda: wp.utils.array_scan(a["counts"], a["first"], inclusive=False)]
+    out = {f"graph {label}": _replay_us(dev, f) for label, f in fns.items()}
+    out["graph substep"] = _replay_us(dev, ops)
+    return out
 
 
 def profile_case(name: str, device: str, calls: int = 30, tiled: bool | None = None,
-                 warmup_steps: int = 400) -> dict[str, float]:
+                 warmup_steps: int = 400, graph: bool = True) -> dict[str, float]:
     from .scenes import build_case  # noqa: PLC0415
 
     case = build_case(name, device, substeps=1, tiled=tiled)
@@ -49,7 +89,10 @@ def profile_case(name: str, device: str, calls: int = 30, tiled: bool | None = N
         for sc in solver._scenes.values():
             sc.pose_from[:] = sc.pose_to
         solver._poses_dirty = True
-    return {k: float(np.median(v)) * 1e6 for k, v in times.items()}
+    prof = {k: float(np.median(v)) * 1e6 for k, v in times.items()}
+    if graph and dev.is_cuda:
+        prof.update(graph_profile(solver, dev))
+    return prof
 
 
 def main() -> None:
@@ -58,16 +101,25 @@ def main() -> None:
     p.add_argument("--cases", default="paper,1m")
     p.add_argument("--tiled", default="auto", choices=("auto", "on", "off"))
     p.add_argument("--warmup-steps", type=int, default=400)
+    p.add_argument("--graph", default=True, action=argparse.BooleanOptionalAction,
+                   help="CUDA: also time each op inside a graph (default on)")
     args = p.parse_args()
     wp.config.quiet = True
     tiled = {"auto": None, "on": True, "off": False}[args.tiled]
     for name in args.cases.split(","):
-        prof = profile_case(name, args.device, tiled=tiled, warmup_steps=args.warmup_steps)
+        prof = profile_case(name, args.device, tiled=tiled, warmup_steps=args.warmup_steps,
+                            graph=args.graph)
         print(f"profile {name} on {wp.get_device(args.device).name} tiled={args.tiled} "
-              "(median us per op, eager)")
-        for k, v in sorted(prof.items(), key=lambda kv: -kv[1]):
-            print(f"  {k:<22}{v:10.1f}")
-        print(f"  {'sum':<22}{sum(prof.values()):10.1f}")
+              "(median us per op)")
+        for kind in ("eager", "graph"):
+            part = {k: v for k, v in prof.items() if k.startswith("graph ") == (kind == "graph")}
+            if not part:
+                continue
+            print(f" {kind}:")
+            for k, v in sorted(part.items(), key=lambda kv: -kv[1]):
+                print(f"  {k.removeprefix('graph '):<22}{v:10.1f}")
+            ops_only = {k: v for k, v in part.items() if k != "graph substep"}
+            print(f"  {'sum of ops':<22}{sum(ops_only.values()):10.1f}")
 
 
 if __name__ == "__main__":

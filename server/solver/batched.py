@@ -290,9 +290,6 @@ class BatchedSolver:
         self._stale_view = a["stale"].numpy() if not dev.is_cuda else None
         self._fast_view = a["fast"].numpy() if not dev.is_cuda else None
         self._near_fast_marked = True  # near_fast is cleared before its first use
-        self._mark_cmd = wp.launch(
-            K.mark_near_fast, dim=max(self._total, 1), device=dev, record_cmd=True,
-            inputs=[a["x"], a["scene"], a["params"], a["fast"], a["near_fast"]]).launch
         self._poses_dirty = True
         self._upload_poses()
 
@@ -631,8 +628,7 @@ class BatchedSolver:
                 a["x"], a["v"], a["x_local"], a["x_built"], a["kind"], a["scene"], a["params"],
                 a["pose_from_p"], a["pose_from_q"], a["pose_to_p"], a["pose_to_q"], alpha,
                 1.0 / dt, mn, a["nnbr"], self._sentinel, a["keys"], a["order"], a["counts"],
-                a["stale"], a["fast"], a["nfast"]]))
-            ops.append(self._mark_near_fast)
+                a["stale"], a["fast"], a["nfast"], a["near_fast"]]))
             ops.append(self._sort_grid)
             ops.append(rec_pass(K.density_pressure, K.density_pressure_tiled, [
                 a["x"], a["kind"], a["mass"], a["rest_density"], a["k_pressure"], a["scene"],
@@ -657,16 +653,10 @@ class BatchedSolver:
         return self.device.is_cuda or bool(self._fast_view.any())
 
     def _clear_near_fast(self) -> None:
-        if self._near_fast_marked:
+        # CPU: only if the last substep's keys marked cells (its fast flags are still set)
+        if self.device.is_cuda or self._near_fast_marked or self._fast_view.any():
             self._arrays["near_fast"].zero_()
-        self._near_fast_marked = self.device.is_cuda
-
-    def _mark_near_fast(self) -> None:
-        """Mark the cells within r_search of each fast particle (skipped on CPU if none)."""
-        if not self._any_fast():
-            return
-        self._mark_cmd()
-        self._near_fast_marked = True
+        self._near_fast_marked = False
 
     def _host_threads(self, requested: int | None) -> int:
         """Host threads sharing the density and force passes: CPU serial kernels only

@@ -115,66 +115,6 @@ def tool_pose_at(
     return wp.transform(p, wp.normalize(wp.lerp(q0, q1, alpha)))
 
 
-@wp.kernel
-def grid_keys(
-    x: wp.array[wp.vec3],
-    v: wp.array[wp.vec3],
-    x_local: wp.array[wp.vec3],
-    x_built: wp.array[wp.vec3],
-    kind: wp.array[wp.int32],
-    scene: wp.array[wp.int32],
-    params: wp.array[SceneParams],
-    pose_from_p: wp.array[wp.vec3],
-    pose_from_q: wp.array[wp.quat],
-    pose_to_p: wp.array[wp.vec3],
-    pose_to_q: wp.array[wp.quat],
-    alpha: float,
-    inv_dt: float,
-    max_neighbours: int,
-    nnbr: wp.array[wp.int32],
-    sentinel: int,
-    keys: wp.array[wp.int32],
-    vals: wp.array[wp.int32],
-    counts: wp.array[wp.int32],
-    stale: wp.array[wp.int32],
-    fast: wp.array[wp.int32],
-    nfast: wp.array[wp.int32],
-):
-    # First launch of a substep, one thread per slot: place TOOL particles from the pose;
-    # flag the particle FAST once it has moved more than half the skin since its scene's
-    # lists were built (it and every particle within r_search of it then walk the grid
-    # instead of using their lists), flag the scene stale if its list overflowed; then the
-    # cell key (EMPTY: sentinel, sorts last) and the per-cell population. Integer atomics
-    # and idempotent flag stores give the same result in any thread order: deterministic.
-    i = wp.tid()
-    vals[i] = i
-    fast[i] = 0
-    ki = kind[i]
-    if ki == KIND_EMPTY:
-        keys[i] = sentinel
-        return
-    s = scene[i]
-    p = params[s]
-    xi = x[i]
-    if ki == KIND_TOOL:
-        # rigid tool: its particle velocity is the finite difference of placements (eqn 4)
-        pose = tool_pose_at(s, pose_from_p, pose_from_q, pose_to_p, pose_to_q, alpha)
-        xn = wp.transform_point(pose, x_local[i])
-        v[i] = (xn - xi) * inv_dt
-        xi = xn
-        x[i] = xn
-    d = xi - x_built[i]
-    if wp.dot(d, d) > p.half_skin2:
-        fast[i] = 1
-        wp.atomic_add(nfast, s, 1)
-    if nnbr[i] > max_neighbours:
-        stale[s] = 1
-    c = cell_coords(p, xi)
-    key = p.cell_offset + c[0] + p.nx * (c[1] + p.ny * c[2])
-    keys[i] = key
-    wp.atomic_add(counts, key, 1)
-
-
 @wp.func
 def clamped_cell(q: float, origin: float, inv_cell: float, n: int) -> int:
     return cell_index_1d((q - origin) * inv_cell, n)
@@ -240,27 +180,79 @@ def walk_bounds(p: SceneParams, xi: wp.vec3, r: float) -> wp.vec4i:
     )
 
 
-@wp.kernel
-def mark_near_fast(
-    x: wp.array[wp.vec3],
-    scene: wp.array[wp.int32],
-    params: wp.array[SceneParams],
-    fast: wp.array[wp.int32],
-    near_fast: wp.array[wp.int32],
-):
+@wp.func
+def mark_cells_near(p: SceneParams, xi: wp.vec3, near_fast: wp.array[wp.int32]):
     # A fast particle marks every cell its search ball reaches: a particle there may have
     # it within r_search without having it in its list, so it walks the grid this substep.
-    i = wp.tid()
-    if fast[i] == 0:
-        return
-    p = params[scene[i]]
-    xi = x[i]
     wb = walk_bounds(p, xi, p.r_search)
     for z in range(wb[2], wb[3] + 1):
         for y in range(wb[0], wb[1] + 1):
             rng = row_cells(p, xi, y, z, p.r2_search)
             for c in range(rng[0], rng[1]):
                 near_fast[c] = 1  # idempotent store: the same in any order
+
+
+@wp.kernel
+def grid_keys(
+    x: wp.array[wp.vec3],
+    v: wp.array[wp.vec3],
+    x_local: wp.array[wp.vec3],
+    x_built: wp.array[wp.vec3],
+    kind: wp.array[wp.int32],
+    scene: wp.array[wp.int32],
+    params: wp.array[SceneParams],
+    pose_from_p: wp.array[wp.vec3],
+    pose_from_q: wp.array[wp.quat],
+    pose_to_p: wp.array[wp.vec3],
+    pose_to_q: wp.array[wp.quat],
+    alpha: float,
+    inv_dt: float,
+    max_neighbours: int,
+    nnbr: wp.array[wp.int32],
+    sentinel: int,
+    keys: wp.array[wp.int32],
+    vals: wp.array[wp.int32],
+    counts: wp.array[wp.int32],
+    stale: wp.array[wp.int32],
+    fast: wp.array[wp.int32],
+    nfast: wp.array[wp.int32],
+    near_fast: wp.array[wp.int32],
+):
+    # First launch of a substep, one thread per slot: place TOOL particles from the pose;
+    # flag the particle FAST once it has moved more than half the skin since its scene's
+    # lists were built (it and every particle within r_search of it then walk the grid
+    # instead of using their lists: it marks the cells its search ball reaches), flag the
+    # scene stale if its list overflowed; then the cell key (EMPTY: sentinel, sorts last)
+    # and the per-cell population. Integer atomics and idempotent flag stores give the
+    # same result in any thread order: deterministic.
+    i = wp.tid()
+    vals[i] = i
+    fast[i] = 0
+    ki = kind[i]
+    if ki == KIND_EMPTY:
+        keys[i] = sentinel
+        return
+    s = scene[i]
+    p = params[s]
+    xi = x[i]
+    if ki == KIND_TOOL:
+        # rigid tool: its particle velocity is the finite difference of placements (eqn 4)
+        pose = tool_pose_at(s, pose_from_p, pose_from_q, pose_to_p, pose_to_q, alpha)
+        xn = wp.transform_point(pose, x_local[i])
+        v[i] = (xn - xi) * inv_dt
+        xi = xn
+        x[i] = xn
+    d = xi - x_built[i]
+    if wp.dot(d, d) > p.half_skin2:
+        fast[i] = 1
+        wp.atomic_add(nfast, s, 1)
+        mark_cells_near(p, xi, near_fast)
+    if nnbr[i] > max_neighbours:
+        stale[s] = 1
+    c = cell_coords(p, xi)
+    key = p.cell_offset + c[0] + p.nx * (c[1] + p.ny * c[2])
+    keys[i] = key
+    wp.atomic_add(counts, key, 1)
 
 
 @wp.func

@@ -351,12 +351,7 @@ class SimLoop:
             elif s.time_left() <= 0.0:
                 self.lifecycle.end(s, SessionStatus.ENDED, reason="time_limit")
                 return
-        if s.status is SessionStatus.PAUSED and s.pose_age_s(now_ns) > cfg.idle_end_after_s:
-            self.lifecycle.end(s, SessionStatus.IDLE_ENDED, reason="idle")
-            return
-        if not s.live:
-            if s.ended_at is not None and time.monotonic() - s.ended_at > cfg.ended_keep_s:
-                self.lifecycle.forget(s)
+        if self._ended_or_gone(s, now_ns):
             return
         # The duty limit is the worker's: every session shares it.
         interval = score_interval(cfg.score_hz, s.score_cost_s * len(self.sessions))
@@ -368,16 +363,11 @@ class SimLoop:
             batch = s.telemetry.flush(wall)
             if batch is not None:
                 self.outbox.put(s.pub.telemetry, batch.model_dump_json().encode())
-        period = (1.0 / cfg.frame_hz if s.status is SessionStatus.RUNNING
-                  else cfg.keyframe_every_s)
-        if wall - self._last_frame.get(s.session_id, -1e30) >= period:
-            self._last_frame[s.session_id] = wall
-            self.publish_frame(s, wall)
+        self._publish_frame_if_due(s, wall)
 
     def _replay_low_rate(self, s: LiveSession, wall: float, now_ns: int) -> None:
         """A replay: ends at the end of its recording (or when paused too long), sends no
         telemetry or scores, and no frames while it fast-forwards to a seek."""
-        cfg = self.settings
         if s.status is SessionStatus.RUNNING:
             rt = s.replay_time
             if s.replay.seeking(rt):
@@ -392,13 +382,26 @@ class SimLoop:
             if s.replay.finished(rt):
                 self.lifecycle.end(s, SessionStatus.ENDED, reason="replay_end")
                 return
+        if self._ended_or_gone(s, now_ns):
+            return
+        self._publish_frame_if_due(s, wall)
+
+    def _ended_or_gone(self, s: LiveSession, now_ns: int) -> bool:
+        """Ends a session paused past the idle limit and forgets one ended long enough;
+        True when the session is not live (nothing more to do for it this round)."""
+        cfg = self.settings
         if s.status is SessionStatus.PAUSED and s.pose_age_s(now_ns) > cfg.idle_end_after_s:
             self.lifecycle.end(s, SessionStatus.IDLE_ENDED, reason="idle")
-            return
+            return True
         if not s.live:
             if s.ended_at is not None and time.monotonic() - s.ended_at > cfg.ended_keep_s:
                 self.lifecycle.forget(s)
-            return
+            return True
+        return False
+
+    def _publish_frame_if_due(self, s: LiveSession, wall: float) -> None:
+        # running: at the frame rate; paused or ended: a keyframe now and then for viewers
+        cfg = self.settings
         period = (1.0 / cfg.frame_hz if s.status is SessionStatus.RUNNING
                   else cfg.keyframe_every_s)
         if wall - self._last_frame.get(s.session_id, -1e30) >= period:

@@ -46,6 +46,7 @@ _SLOT_ARRAYS: dict[str, type] = {
     "x_built": wp.vec3,  # position when this slot's list was built, m
     "static_rho": wp.float32,  # WALL rows: the epoch's poly6 sum over walls (unnormalised)
     "nnbr": wp.int32,  # entries in the list (> max_neighbours: overflowed)
+    "list_bonds": wp.int32,  # 1: the list's entries hold the last bond states (LIST_BONDED)
 }
 _BOND_ARRAYS = ("bonds0", "bonds1")
 
@@ -639,8 +640,8 @@ class BatchedSolver:
                 a["x"], a["v"], a["kind"], a["mass"], a["k_adhesion"], a["viscosity"], a["rho"],
                 a["volume"], a["pressure"], a["scene"], a["params"], a["order"], a["first"],
                 a["stale"], a["fast"], a["nfast"], a["near_fast"], mn, a["nbr"],
-                a["nnbr"], self.max_bonds, bp, np_, bn, nn, a["overflow"], a["accel"],
-                a["tool_f"], a["flags"]]))
+                a["nnbr"], a["list_bonds"], self.max_bonds, bp, np_, bn, nn, a["overflow"],
+                a["accel"], a["tool_f"], a["flags"]]))
             ops.append(rec(K.finish_substep, T + nsc, [
                 T, a["x"], a["v"], a["accel"], a["kind"], a["scene"], a["params"], dt, semi,
                 a["tool_start"], a["tool_slots"], a["tool_f"], a["pose_from_p"], a["pose_to_p"],

@@ -29,6 +29,13 @@ FLAG_TOUCHING_WALL = wp.constant(2)
 BOND_PARTIAL = wp.constant(0x10000)
 BOND_COUNT_MASK = wp.constant(0xFFFF)
 
+# A neighbour-list entry is a scene-local slot (low 30 bits) and LIST_BONDED: the pair's
+# bond was recorded in i's bond list the last time i's forces walked this list. While that
+# holds (list_bonds[i] == 1), the force pass reads the bond from the entry instead of
+# searching i's bond list, which was about a quarter of a CPU step: same bonds, same bits.
+LIST_BONDED = wp.constant(0x40000000)
+LIST_SLOT_MASK = wp.constant(0x3FFFFFFF)
+
 # A scene rebuilds all its lists (new epoch) once more than 1/FAST_SHARE of its slots are
 # fast: each fast particle makes the particles within r_search of it walk the grid, so
 # beyond a few per cent the walks cost more than one rebuild. A few ballistic splashes or
@@ -362,7 +369,7 @@ def list_density(
     acc = start
     base = i * max_neighbours
     for k in range(count):
-        j = p.slot_offset + nbr[base + k]
+        j = p.slot_offset + (nbr[base + k] & LIST_SLOT_MASK)
         d = xi - x[j]
         r2 = wp.dot(d, d)
         if r2 < p.h2:
@@ -523,15 +530,19 @@ def pair_bonded(
     max_bonds: int,
     bonds_prev: wp.array[wp.int32],
     nbonds_prev: wp.array[wp.int32],
+    known: int,
 ) -> int:
     # Adhesion hysteresis (Fig. 2): on below A, kept while r <= B, off beyond B.
-    # No adhesion between tool and wall.
+    # No adhesion between tool and wall. known: whether i's bond list holds j, from the
+    # list entry (0 or 1), or -1: search the bond list.
     on = int(0)
     if r <= p.adh_b and not (ki == KIND_TOOL and kj == KIND_WALL):
         if r < p.adh_a:
             on = 1
         else:
-            on = bond_list_has(bonds_prev, nbonds_prev, i, max_bonds, j - p.slot_offset)
+            on = known
+            if known < 0:
+                on = bond_list_has(bonds_prev, nbonds_prev, i, max_bonds, j - p.slot_offset)
             # Both ends must hold the bond (wall ends keep no list): the pair agrees. Two
             # complete lists agree by themselves (both ends decide from the same distance
             # and the same previous bonds), so j's list is searched only when partial.
@@ -563,8 +574,10 @@ def pair_terms(
     max_bonds: int,
     bonds_prev: wp.array[wp.int32],
     nbonds_prev: wp.array[wp.int32],
+    known: int,
 ):
     # Force density on i from j (eqns 4, 5, 11-13); returns (force, touches wall, bonded).
+    # known: as pair_bonded.
     f = wp.vec3(0.0)
     touch = int(0)
     on = int(0)
@@ -583,13 +596,34 @@ def pair_terms(
             f += (0.5 * (mui + viscosity[j]) * vol_j * p.c_visc * hr) * (v[j] - vi)
             if kj == KIND_WALL:
                 touch = 1
-        on = pair_bonded(i, j, ki, kj, r, local_i, p, max_bonds, bonds_prev, nbonds_prev)
+        on = pair_bonded(i, j, ki, kj, r, local_i, p, max_bonds, bonds_prev, nbonds_prev,
+                         known)
         if on == 1 and r >= p.adh_a:
             u = (r - p.adh_a) * p.inv_q
             mag = p.c_adh * adhesion_shape(u, p.zeta, p.epsilon, p.default_exponents)
             # eqns 11-12: attractive, towards j
             f -= (0.5 * (kai + k_adhesion[j]) * vol_j * mag) * e
     return f, touch, on
+
+
+@wp.func
+def entry_bond(e: int, cached: bool) -> int:
+    # The bond state a list entry remembers, or -1 when i's entries are not current.
+    if cached:
+        if (e & LIST_BONDED) != 0:
+            return 1
+        return 0
+    return -1
+
+
+@wp.func
+def update_entry(nbr: wp.array[wp.int32], at: int, e: int, recorded: bool):
+    # Remember in the entry whether this visit recorded the pair's bond (written on change).
+    n = e & LIST_SLOT_MASK
+    if recorded:
+        n = n | LIST_BONDED
+    if n != e:
+        nbr[at] = n
 
 
 @wp.func
@@ -658,6 +692,7 @@ def particle_forces(
     max_neighbours: int,
     nbr: wp.array[wp.int32],
     nnbr: wp.array[wp.int32],
+    list_bonds: wp.array[wp.int32],
     max_bonds: int,
     bonds_prev: wp.array[wp.int32],
     nbonds_prev: wp.array[wp.int32],
@@ -691,17 +726,23 @@ def particle_forces(
     use_list = count <= max_neighbours
     if use_list and scene_rebuilds(p, s, stale, nfast) == 0:
         use_list = walks_grid(p, i, xi, fast, near_fast) == 0
+    cached = list_bonds[i] == 1 and use_list and scene_rebuilds(p, s, stale, nfast) == 0
     if use_list:
         nbase = i * max_neighbours
         for k in range(count):
-            j = p.slot_offset + nbr[nbase + k]
+            e = nbr[nbase + k]
+            j = p.slot_offset + (e & LIST_SLOT_MASK)
             df, touch, on = pair_terms(i, j, ki, xi, vi, pi, mui, kai, local_i, p, x, v,
                                        kind, mass, k_adhesion, viscosity, volume, pressure,
-                                       max_bonds, bonds_prev, nbonds_prev)
+                                       max_bonds, bonds_prev, nbonds_prev,
+                                       entry_bond(e, cached))
             f += df
             touching = touching | touch
+            update_entry(nbr, nbase + k, e, on == 1 and nb < max_bonds)
             nb, dropped = record_bond(j, on, p, base, max_bonds, nb, dropped, bonds_next)
+        list_bonds[i] = 1
     else:
+        list_bonds[i] = 0
         # grid walk: the list overflowed (strong compression) or may miss a fast particle
         wb = walk_bounds(p, xi, p.r_search)
         for z in range(wb[2], wb[3] + 1):
@@ -712,7 +753,8 @@ def particle_forces(
                     if j != i:
                         df, touch, on = pair_terms(i, j, ki, xi, vi, pi, mui, kai, local_i, p,
                                                    x, v, kind, mass, k_adhesion, viscosity, volume,
-                                                   pressure, max_bonds, bonds_prev, nbonds_prev)
+                                                   pressure, max_bonds, bonds_prev, nbonds_prev,
+                                                   -1)
                         f += df
                         touching = touching | touch
                         nb, dropped = record_bond(j, on, p, base, max_bonds, nb, dropped,
@@ -746,6 +788,7 @@ def forces(
     max_neighbours: int,
     nbr: wp.array[wp.int32],
     nnbr: wp.array[wp.int32],
+    list_bonds: wp.array[wp.int32],
     max_bonds: int,
     bonds_prev: wp.array[wp.int32],
     nbonds_prev: wp.array[wp.int32],
@@ -759,7 +802,7 @@ def forces(
     i = order[thread + threads * wp.tid()]
     particle_forces(i, x, v, kind, mass, k_adhesion, viscosity, rho, volume, pressure, scene,
         params, order, first, stale, fast, nfast, near_fast, max_neighbours, nbr, nnbr,
-        max_bonds, bonds_prev, nbonds_prev, bonds_next, nbonds_next, overflow,
+        list_bonds, max_bonds, bonds_prev, nbonds_prev, bonds_next, nbonds_next, overflow,
         scene[i] * overflow_rows + thread, accel, tool_force, flags)
 
 
@@ -880,7 +923,7 @@ def density_pressure_tiled(
         if lane == 0:
             acc = list_start(i, p, kind, mass, static_rho)  # as list_density
         for k in range(lane, nnbr[i], lanes):
-            j = p.slot_offset + nbr[base + k]
+            j = p.slot_offset + (nbr[base + k] & LIST_SLOT_MASK)
             d = xi - x[j]
             r2 = wp.dot(d, d)
             if r2 < p.h2:
@@ -915,6 +958,7 @@ def forces_tiled(
     max_neighbours: int,
     nbr: wp.array[wp.int32],
     nnbr: wp.array[wp.int32],
+    list_bonds: wp.array[wp.int32],
     max_bonds: int,
     bonds_prev: wp.array[wp.int32],
     nbonds_prev: wp.array[wp.int32],
@@ -950,25 +994,35 @@ def forces_tiled(
     touching = int(0)
     nb = int(0)  # bonds found so far, all lanes agree
     base = i * max_bonds
+    cached = list_bonds[i] == 1 and use_list and scene_rebuilds(p, s, stale, nfast) == 0
     if use_list:
         nbase = i * max_neighbours
         for r0 in range(0, count, lanes):
             k = r0 + lane
             on = int(0)
             j = int(0)
+            e = int(0)
             if k < count:
-                j = p.slot_offset + nbr[nbase + k]
+                e = nbr[nbase + k]
+                j = p.slot_offset + (e & LIST_SLOT_MASK)
                 df, touch, on_k = pair_terms(i, j, ki, xi, vi, pi, mui, kai, local_i, p, x, v,
                                              kind, mass, k_adhesion, viscosity, volume,
-                                             pressure, max_bonds, bonds_prev, nbonds_prev)
+                                             pressure, max_bonds, bonds_prev, nbonds_prev,
+                                             entry_bond(e, cached))
                 f += df
                 touching = touching | touch
                 on = on_k
             at = nb + wp.untile(wp.tile_scan_inclusive(wp.tile(on))) - on
+            if k < count:
+                update_entry(nbr, nbase + k, e, on == 1 and at < max_bonds)
             if on == 1 and at < max_bonds:
                 bonds_next[base + at] = j - p.slot_offset
             nb += wp.tile_sum(wp.tile(on))[0]
+        if lane == 0:
+            list_bonds[i] = 1
     else:
+        if lane == 0:
+            list_bonds[i] = 0
         # grid walk: the list overflowed (strong compression) or may miss a fast particle
         wb = walk_bounds(p, xi, p.r_search)
         n_rows = walk_rows(wb)
@@ -980,7 +1034,7 @@ def forces_tiled(
                 if j != i:
                     df, touch, on = pair_terms(i, j, ki, xi, vi, pi, mui, kai, local_i, p, x,
                                                v, kind, mass, k_adhesion, viscosity, volume,
-                                               pressure, max_bonds, bonds_prev, nbonds_prev)
+                                               pressure, max_bonds, bonds_prev, nbonds_prev, -1)
                     f += df
                     touching = touching | touch
                     mine += on
@@ -994,7 +1048,7 @@ def forces_tiled(
                         r2 = wp.dot(d, d)
                         if pair_interacts(ki, kj, r2, p) == 1:
                             if pair_bonded(i, j, ki, kj, wp.sqrt(r2), local_i, p, max_bonds,
-                                           bonds_prev, nbonds_prev) == 1:
+                                           bonds_prev, nbonds_prev, -1) == 1:
                                 if at < max_bonds:
                                     bonds_next[base + at] = j - p.slot_offset
                                 at += 1

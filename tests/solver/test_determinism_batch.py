@@ -97,3 +97,32 @@ def test_host_threads_share_the_passes_bit_for_bit(device: str) -> None:
         snaps.append(_snapshot(st[sid]) + _snapshot(st[blob])
                      + str(st[sid].bond_overflows).encode())
     assert snaps[0] == snaps[1] == snaps[2]
+
+
+def test_bond_states_kept_in_list_entries_match_the_bond_list_search(device: str) -> None:
+    # The force pass reads a pair's last bond state from i's list entry (LIST_BONDED) while
+    # the entries are current, instead of searching i's bond list. Forcing the search every
+    # substep (list_bonds cleared before each one-substep step) must give the same bytes.
+    # 400 substeps: the start splash, in which the scene rebuilds its lists every substep
+    # (fresh entries: the search runs anyway), and then substeps that keep their lists.
+    snaps, used = [], []
+    for search_always in (False, True):
+        spec, geo = paper_scene()
+        solver = BatchedSolver(dt=4e-5, substeps=1, device=device)
+        sid = solver.add_scene(spec)
+        lists_kept, built = 0, None
+        for k in range(400):
+            if search_always:
+                solver._arrays["list_bonds"].zero_()
+            # the bench's stirring speed (a revolution in 4 000 substeps)
+            solver.set_tool_pose(sid, paper_tool_path(geo, k, period=4000), (0.0, 0.0, 0.0, 1.0))
+            solver.step()
+            now = solver._arrays["x_built"].numpy().copy()  # rewritten when lists are rebuilt
+            lists_kept += int(built is not None and np.array_equal(now, built))
+            built = now
+        st = solver.read()[sid]
+        assert st.bonded.sum() > 100  # a stirred paste with many bonds: the rule is exercised
+        used.append(lists_kept)
+        snaps.append(_snapshot(st))
+    assert used[0] > 100, used  # substeps that kept their lists, where entries are read
+    assert snaps[0] == snaps[1]

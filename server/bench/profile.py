@@ -91,7 +91,10 @@ def profile_case(name: str, device: str, calls: int = 30, tiled: bool | None = N
         solver._poses_dirty = True
     prof = {k: float(np.median(v)) * 1e6 for k, v in times.items()}
     if graph and dev.is_cuda:
-        prof.update(graph_profile(solver, dev))
+        try:
+            prof.update(graph_profile(solver, dev))
+        except Exception as exc:  # noqa: BLE001 - the eager figures still stand
+            print(f"graph profile of {name} failed: {exc!r}")
     return prof
 
 

@@ -18,8 +18,13 @@ COUNT_PIXELS = "\n".join(
     .splitlines() if not line.startswith("//"))  # the bare function, as Playwright wants it
 
 
+# The live view keeps its drawing buffer (for COUNT_PIXELS) only when asked to.
+CAPTURE = "window.__fillsimCapture = true;"
+
+
 def new_page(browser, errors: list):
     page = browser.new_page(viewport={"width": 1280, "height": 800})
+    page.add_init_script(CAPTURE)
     page.on("pageerror", lambda e: errors.append(str(e)))
     return page
 

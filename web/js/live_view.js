@@ -9,10 +9,12 @@ import { updatePixelScale } from "./paste_material.js";
 
 export class LiveView {
   /** @param {HTMLElement} container  @param {import('./live_scene.js').LiveScene} live */
-  constructor(container, live, { preserveDrawingBuffer = true } = {}) {
+  constructor(container, live, { preserveDrawingBuffer = Boolean(window.__fillsimCapture) } = {}) {
     this.container = container;
     this.live = live;
-    // preserveDrawingBuffer lets tests and screenshots read the canvas after a render.
+    // A drawing buffer kept after compositing costs a copy per frame on some GPUs, so it is
+    // kept only for what reads the canvas back after a render (the browser tests set
+    // window.__fillsimCapture before the page loads).
     this.renderer = new THREE.WebGLRenderer({ antialias: true, preserveDrawingBuffer });
     this.renderer.setPixelRatio(Math.min(window.devicePixelRatio, 2));
     this.renderer.domElement.className = "view-canvas";

@@ -27,6 +27,8 @@ const browser = await puppeteer.launch({
 const errors = [];
 try {
   const page = await browser.newPage();
+  // the live view keeps its drawing buffer (for countPixels) only when asked to
+  await page.evaluateOnNewDocument('window.__fillsimCapture = true;');
   page.on('pageerror', (e) => errors.push(String(e)));
   await page.setViewport({ width: 1280, height: 800 });
   await page.goto(`${base}/index.html`);
@@ -55,6 +57,7 @@ try {
   // the tutor's dashboard (own browser context: own login) shows the session live
   const tutorContext = await browser.createBrowserContext();
   const tutor = await tutorContext.newPage();
+  await tutor.evaluateOnNewDocument('window.__fillsimCapture = true;');
   tutor.on('pageerror', (e) => errors.push(`tutor: ${e}`));
   await tutor.setViewport({ width: 1280, height: 800 });
   await tutor.goto(`${base}/index.html`);

@@ -18,7 +18,8 @@ room 150 && timeout 140 python3 -m fillsim.cli bench --device cuda --cases "$CAS
   --out "$OUT" 2>&1 | grep -v "^Module" | tee "$OUT/bench.log" | tail -6
 if [ -d .basesrv/server ] && room 100; then
   mkdir -p "$OUT/base" && ln -sfn "$PWD/.basesrv/server" fillsim/server
-  timeout 90 python3 -m fillsim.cli bench --device cuda --cases "$CASES" --repeats 9 \
+  FILLSIM_COMMIT="${BASE_COMMIT:-base}" timeout 90 python3 -m fillsim.cli bench --device cuda \
+    --cases "$CASES" --repeats 9 \
     --no-reference --out "$OUT/base" 2>&1 | grep -v "^Module" | tee "$OUT/base.log" | tail -5
   ln -sfn "$PWD/server" fillsim/server
 fi

@@ -89,6 +89,19 @@ def test_student_view_draws_particles(student_page, shots):
     assert not page.errors, page.errors
 
 
+def test_live_view_keeps_its_drawing_buffer_only_when_asked(lab, browser, student_page):
+    # Users get a swap without a copy; the tests' pages ask to keep the buffer.
+    attr = ("window.__fillsim.view.renderer.getContext().getContextAttributes()"
+            ".preserveDrawingBuffer")
+    assert student_page.evaluate(attr) is True
+    ctx = browser.new_context(viewport={"width": 1280, "height": 800})
+    page = ctx.new_page()  # no init script: as a student's browser
+    start_exercise(page, lab.base_url, "student")  # lands on the live attempt
+    page.wait_for_function("window.__fillsim && window.__fillsim.view", timeout=60_000)
+    assert page.evaluate(attr) is False
+    ctx.close()
+
+
 def test_frames_keep_arriving(student_page):
     page = student_page
     first = page.evaluate("[window.__fillsim.frames, window.__fillsim.lastFrame.seq]")

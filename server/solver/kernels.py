@@ -724,9 +724,10 @@ def particle_forces(
     base = i * max_bonds
     count = nnbr[i]
     use_list = count <= max_neighbours
-    if use_list and scene_rebuilds(p, s, stale, nfast) == 0:
+    rebuilding = scene_rebuilds(p, s, stale, nfast)
+    if use_list and rebuilding == 0:
         use_list = walks_grid(p, i, xi, fast, near_fast) == 0
-    cached = list_bonds[i] == 1 and use_list and scene_rebuilds(p, s, stale, nfast) == 0
+    cached = list_bonds[i] == 1 and use_list and rebuilding == 0
     if use_list:
         nbase = i * max_neighbours
         for k in range(count):
@@ -983,7 +984,8 @@ def forces_tiled(
     xi = x[i]
     count = nnbr[i]
     use_list = count <= max_neighbours
-    if use_list and scene_rebuilds(p, s, stale, nfast) == 0:
+    rebuilding = scene_rebuilds(p, s, stale, nfast)
+    if use_list and rebuilding == 0:
         use_list = walks_grid(p, i, xi, fast, near_fast) == 0
     vi = v[i]
     pi = pressure[i]
@@ -994,7 +996,7 @@ def forces_tiled(
     touching = int(0)
     nb = int(0)  # bonds found so far, all lanes agree
     base = i * max_bonds
-    cached = list_bonds[i] == 1 and use_list and scene_rebuilds(p, s, stale, nfast) == 0
+    cached = list_bonds[i] == 1 and use_list and rebuilding == 0
     if use_list:
         nbase = i * max_neighbours
         for r0 in range(0, count, lanes):

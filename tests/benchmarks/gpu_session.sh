@@ -2,10 +2,12 @@
 # Everything of one warm GPU machine in one device call, for a session with little device
 # time left (after ../shared/tools/gpu-warp-prepare's first call put part00 in /tmp/wp), in
 # order of what matters most, each step only if CALL_S seconds still leave room for it:
-#   `fillsim bench` with Warp's example; the previous kernels (.basesrv/server, see
-#   gpu_v7.sh) on the same card; the CUDA validation tests; the solver's per-op profile
-#   (eager and in-graph); a load run of CLIENTS clients that ends inside the call
-#   (what is left, up to 300 s of clients).
+#   `fillsim bench` with Warp's example; the previous kernels on the same card
+#   (.basesrv/server: `git archive <base> server | tar -x -C .basesrv`, then this commit's
+#   server/bench copied over it so both get the same warm-up; BASE_COMMIT=<base>); the CUDA
+#   validation tests; the solver's per-op profile (eager and in-graph); a load run of
+#   CLIENTS clients that ends inside the call (what is left, up to 300 s of clients).
+# The full 32 x 600 s load run needs two calls of its own: gpu_load.sh start, then wait.
 # carry: [".gpu/warp.part01", ".whl", ".basesrv"]
 set -u
 mkdir -p /tmp/wpx && cat /tmp/wp/warp.part00 .gpu/warp.part01 | xz -d | tar -x -C /tmp/wpx || exit 1

@@ -3,9 +3,9 @@
 usage: python -m fillsim.server.bench.profile [--device cuda] [--cases paper,1m]
 Runs the solver's recorded substep ops eagerly (no graph) so each can be timed alone; the
 sum exceeds a graph replay by the launch gaps, which is itself part of the picture.
-Labels: zero/clear (memsets), keys (tool placement, fast flags, marks of the cells near
+Labels: keys (tool placement, fast flags, marks of the cells near
 fast particles, cell keys), sort (radix sort + cell-start scan), density, forces, finish
-(integration, tool force).
+(integration, tool force, zeroing the cell counts and marks for the next substep).
 
 On CUDA it also times each op inside a CUDA graph (`--graph`, on by default there): a graph
 of the op repeated REPEATS times, replayed, divided by REPEATS. That is the op's share of
@@ -23,7 +23,7 @@ from collections import defaultdict
 import numpy as np
 import warp as wp
 
-LABELS = ("zero", "clear", "keys", "sort", "density", "forces", "finish")
+LABELS = ("keys", "sort", "density", "forces", "finish")
 REPEATS = 20
 
 

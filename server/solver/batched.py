@@ -290,7 +290,6 @@ class BatchedSolver:
         self._ops: dict[int, list] = {}  # recorded launches per bond-buffer parity
         self._stale_view = a["stale"].numpy() if not dev.is_cuda else None
         self._fast_view = a["fast"].numpy() if not dev.is_cuda else None
-        self._near_fast_marked = True  # near_fast is cleared before its first use
         self._poses_dirty = True
         self._upload_poses()
 
@@ -623,8 +622,6 @@ class BatchedSolver:
             bp, np_ = a[_BOND_ARRAYS[g % 2]], a["nb0" if g % 2 == 0 else "nb1"]
             bn, nn = a[_BOND_ARRAYS[(g + 1) % 2]], a["nb1" if g % 2 == 0 else "nb0"]
             alpha = (k + 1) / self.substeps
-            ops.append(a["counts"].zero_)
-            ops.append(self._clear_near_fast)
             ops.append(rec(K.grid_keys, T, [
                 a["x"], a["v"], a["x_local"], a["x_built"], a["kind"], a["scene"], a["params"],
                 a["pose_from_p"], a["pose_from_q"], a["pose_to_p"], a["pose_to_q"], alpha,
@@ -646,18 +643,12 @@ class BatchedSolver:
                 T, a["x"], a["v"], a["accel"], a["kind"], a["scene"], a["params"], dt, semi,
                 a["tool_start"], a["tool_slots"], a["tool_f"], a["pose_from_p"], a["pose_to_p"],
                 alpha, 1.0 / self.substeps, 1 if k == 0 else 0, a["force_out"], a["torque_out"],
-                a["bad"], a["stale"], a["nfast"]]))
+                a["bad"], a["stale"], a["nfast"], a["counts"], a["near_fast"], T + nsc]))
         return ops
 
     def _any_fast(self) -> bool:
         # CPU only: the flags are read in place (no copy); a CUDA graph runs every op.
         return self.device.is_cuda or bool(self._fast_view.any())
-
-    def _clear_near_fast(self) -> None:
-        # CPU: only if the last substep's keys marked cells (its fast flags are still set)
-        if self.device.is_cuda or self._near_fast_marked or self._fast_view.any():
-            self._arrays["near_fast"].zero_()
-        self._near_fast_marked = False
 
     def _host_threads(self, requested: int | None) -> int:
         """Host threads sharing the density and force passes: CPU serial kernels only

@@ -1172,12 +1172,21 @@ def finish_substep(
     bad: wp.array[wp.int32],
     stale: wp.array[wp.int32],
     nfast: wp.array[wp.int32],
+    counts: wp.array[wp.int32],
+    near_fast: wp.array[wp.int32],
+    n_threads: int,
 ):
     # Last launch of a substep (one launch fewer than two: the small scene is latency
     # bound): threads below n_slots integrate FILLING; one thread per scene after them sums
     # the tool force (tool positions are not moved here) and clears the scene's stale flag
     # and fast count (any rebuild they asked for happened in this substep's density pass).
+    # All threads also zero the per-cell counts and near-fast marks for the next substep's
+    # grid_keys (nothing reads them after the forces pass): two graph nodes fewer than
+    # separate memsets.
     t = wp.tid()
+    for c in range(t, counts.shape[0], n_threads):
+        counts[c] = 0
+        near_fast[c] = 0
     if t < n_slots:
         integrate_particle(t, x, v, accel, kind, scene, params, dt, semi_implicit, bad)
     else:

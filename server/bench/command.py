@@ -40,6 +40,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-reference", action="store_true", help="skip Warp's example")
     parser.add_argument("--tiled", default="auto", choices=("auto", "on", "off"),
                         help="CUDA 32-lane passes: by layout size (auto), always, never")
+    parser.add_argument("--skin", type=_skin_fraction, default=None,
+                        help="neighbour-list skin, a fraction of the search radius in (0, 1] "
+                             "(default: the solver's, 0.1)")
+
+
+def _skin_fraction(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not 0.0 < value <= 1.0:
+        raise argparse.ArgumentTypeError(f"must be in (0, 1], not {value}")
+    return value
 
 
 def _log(msg: str) -> None:
@@ -102,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
     for name in names:
         _log(f"[bench] {name}: building on {device.alias} ...")
         tiled = {"auto": None, "on": True, "off": False}[args.tiled]
-        case = build_case(name, device.alias, args.substeps, tiled=tiled)
+        case = build_case(name, device.alias, args.substeps, tiled=tiled, skin=args.skin)
         step = [0]
 
         def call(case=case, step=step) -> None:
@@ -135,6 +148,7 @@ def run(args: argparse.Namespace) -> int:
             "reference_steps_per_s": None if ref is None else round(ref, 1),
             "ratio": None if ref is None else round(rate / ref, 3),
             "tiled": case.solver._tiled(),
+            "neighbour_skin": getattr(case.solver, "neighbour_skin", None),
             "host_threads": getattr(case.solver, "_threads", 1),
         })
         _log(f"[bench] {name}: {rate:.1f} steps/s per scene"

@@ -59,8 +59,11 @@ def block_scene(n_total: int, spacing: float = 5e-4) -> tuple[SceneSpec, dict]:
     return spec, geo
 
 
-def build_case(name: str, device: str, substeps: int, tiled: bool | None = None) -> Case:
-    solver = BatchedSolver(dt=DT, substeps=substeps, device=device, tiled=tiled)
+def build_case(name: str, device: str, substeps: int, tiled: bool | None = None,
+               skin: float | None = None) -> Case:
+    # skin None: the solver's default (and a solver copy older than the parameter works)
+    extra = {} if skin is None else {"neighbour_skin": skin}
+    solver = BatchedSolver(dt=DT, substeps=substeps, device=device, tiled=tiled, **extra)
     if name == "paper" or name.startswith("batch"):
         count = 1 if name == "paper" else int(name[5:])
         sids, geos = [], []

@@ -115,15 +115,21 @@ class BatchedSolver:
         tiled: bool | None = None,
         cpu_threads: int | None = None,
         tile_lanes: int | None = None,
+        neighbour_skin: float = NEIGHBOUR_SKIN,
     ) -> None:
         if dt <= 0.0 or substeps < 1:
             raise ValueError("dt must be > 0 and substeps >= 1")
+        # the list radius's margin, a fraction of r_search: a trade (fewer rebuilds, longer
+        # lists) whose best value depends on the device, hence a parameter
+        if not (isinstance(neighbour_skin, int | float) and 0.0 < neighbour_skin <= 1.0):
+            raise ValueError(f"neighbour_skin must be in (0, 1], not {neighbour_skin!r}")
         if integrator not in ("semi_implicit", "explicit"):
             raise ValueError(f"integrator: 'semi_implicit' or 'explicit', not {integrator!r}")
         self.dt = float(dt)
         self.substeps = int(substeps)
         self.integrator = integrator
         self.max_bonds = int(max_bonds)
+        self.neighbour_skin = float(neighbour_skin)
         self.max_neighbours = int(max_neighbours)
         self.blowup_check_every = max(1, int(blowup_check_every))
         self.device = wp.get_device(device)
@@ -239,7 +245,7 @@ class BatchedSolver:
             r_s = max(sc.h, sc.b)
             p.r_search = r_s
             p.r2_search = r_s * r_s
-            skin = NEIGHBOUR_SKIN * r_s
+            skin = self.neighbour_skin * r_s
             p.r2_list = (r_s + skin) ** 2
             p.half_skin2 = (0.5 * skin) ** 2
             p.adh_a = sc.a

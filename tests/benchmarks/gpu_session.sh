@@ -5,7 +5,8 @@
 #   `fillsim bench` with Warp's example; the previous kernels on the same card
 #   (.basesrv/server: `git archive <base> server | tar -x -C .basesrv`, then this commit's
 #   server/bench copied over it so both get the same warm-up; BASE_COMMIT=<base>); the CUDA
-#   validation tests; the solver's per-op profile (eager and in-graph); a load run of
+#   validation tests; the solver's per-op profile (eager and in-graph); bench variants
+#   (list skin 0.05 and 0.2, 32-lane passes at batch32); a load run of
 #   CLIENTS clients that ends inside the call (what is left, up to 300 s of clients).
 # The full 32 x 600 s load run needs two calls of its own: gpu_load.sh start, then wait.
 # carry: [".gpu/warp.part01", ".whl", ".basesrv"]
@@ -29,6 +30,16 @@ room 70 && FILLSIM_SOLVER_DEVICE=cuda timeout 60 python3 -m pytest -q -p no:cach
   tests/solver 2>&1 | tee "$OUT/gpu_tests.log" | tail -2
 room 80 && timeout 75 python3 -m fillsim.server.bench.profile --device cuda --cases paper,batch32 \
   2>&1 | grep -v "^Module" | tee "$OUT/profile.log" | tail -40
+# design questions, cheapest first: the list skin (0.1 by default; the CPU's best is
+# 0.05-0.1) and the 32-lane passes at batch32's 94k slots (auto: one thread per particle)
+for variant in "--skin 0.05" "--skin 0.2" "--tiled on --cases batch32"; do
+  room 45 || break
+  tag=$(echo "$variant" | tr -cd 'a-z0-9.')
+  mkdir -p "$OUT/$tag"
+  # shellcheck disable=SC2086
+  timeout 40 python3 -m fillsim.cli bench --device cuda --cases paper,batch32 $variant --repeats 9 \
+    --no-reference --out "$OUT/$tag" 2>&1 | grep -v "^Module" | tee "$OUT/$tag.log" | tail -3
+done
 rm -f fillsim/server
 # the load run: ~70 s of set-up and tear-down around its clients' seconds
 left=$((CALL_S - SECONDS - 70))

@@ -81,3 +81,18 @@ def test_blowup_names_the_scene_and_others_survive(device: str) -> None:
     st = solver.read()[good]
     assert np.all(np.isfinite(st.positions))
     np.testing.assert_array_equal(st.positions, good_ref.read()[ref].positions)
+
+
+def test_neighbour_skin_sets_the_list_radius(device: str) -> None:
+    # The lists hold pairs within (1 + skin) r_search, r_search = h = 2 S here. The centre of
+    # a cubic lattice has 32 neighbours within 2.2 S (shells at S, sqrt2 S, sqrt3 S, 2 S:
+    # 6 + 12 + 8 + 6) and 24 more at sqrt5 S = 2.236 S, inside 2.4 S.
+    centre = 2 + 5 * 2 + 25 * 2
+    for skin, expected in ((0.1, 32), (0.2, 56)):
+        solver = BatchedSolver(dt=5e-5, device=device, neighbour_skin=skin)
+        sid = solver.add_scene(_spec())
+        solver.step()
+        assert solver.read_arrays(sid, "nnbr")["nnbr"][centre] == expected
+    for bad in (0.0, -0.1, 1.5, float("nan")):
+        with pytest.raises(ValueError, match="neighbour_skin"):
+            BatchedSolver(dt=5e-5, device=device, neighbour_skin=bad)

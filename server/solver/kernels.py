@@ -1031,6 +1031,11 @@ def forces_tiled(
         for r0 in range(0, n_rows, lanes):
             rng = walk_row(p, xi, wb, r0 + lane, n_rows, p.r2_search, first)
             mine = int(0)
+            # bit q - rng[0]: candidate q bonded, so that the pass writing the bonds in
+            # visit order re-runs no bond search (rows of up to 64 candidates; longer ones,
+            # under strong compression, re-check as before)
+            seen = wp.uint64(0)
+            short_row = rng[1] - rng[0] <= 64
             for q in range(rng[0], rng[1]):
                 j = order[q]
                 if j != i:
@@ -1040,8 +1045,16 @@ def forces_tiled(
                     f += df
                     touching = touching | touch
                     mine += on
+                    if on == 1 and short_row:
+                        seen = seen | (wp.uint64(1) << wp.uint64(q - rng[0]))
             at = nb + wp.untile(wp.tile_scan_inclusive(wp.tile(mine))) - mine
-            if mine > 0:
+            if mine > 0 and short_row:
+                for q in range(rng[0], rng[1]):
+                    if ((seen >> wp.uint64(q - rng[0])) & wp.uint64(1)) != wp.uint64(0):
+                        if at < max_bonds:
+                            bonds_next[base + at] = order[q] - p.slot_offset
+                        at += 1
+            elif mine > 0:
                 for q in range(rng[0], rng[1]):
                     j = order[q]
                     if j != i:

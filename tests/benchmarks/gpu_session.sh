@@ -2,10 +2,11 @@
 # Everything of one warm GPU machine in one device call, for a session with little device
 # time left (after ../shared/tools/gpu-warp-prepare's first call put part00 in /tmp/wp), in
 # order of what matters most, each step only if CALL_S seconds still leave room for it:
-#   `fillsim bench` with Warp's example; the previous kernels on the same card
-#   (.basesrv/server: `git archive <base> server | tar -x -C .basesrv`, then this commit's
-#   server/bench copied over it so both get the same warm-up; BASE_COMMIT=<base>); the CUDA
-#   validation tests; the solver's per-op profile (eager and in-graph); bench variants
+#   `fillsim bench` with Warp's example; the CUDA validation tests (kernels that never ran
+#   on a GPU come first); the solver's per-op profile (eager and in-graph); the previous
+#   kernels on the same card (.basesrv/server: `git archive <base> server | tar -x -C
+#   .basesrv`, then this commit's server/bench copied over it so both get the same
+#   warm-up; BASE_COMMIT=<base>); bench variants
 #   (list skin 0.05 and 0.2, 32-lane passes at batch32); a load run of
 #   CLIENTS clients that ends inside the call (what is left, up to 300 s of clients).
 # The full 32 x 600 s load run needs two calls of its own: gpu_load.sh start, then wait.
@@ -19,6 +20,10 @@ nvidia-smi --query-gpu=name,clocks.sm,clocks.max.sm --format=csv | tee "$OUT/gpu
 ln -sfn "$PWD/server" fillsim/server
 room 150 && timeout 140 python3 -m fillsim.cli bench --device cuda --cases "$CASES" --repeats 9 \
   --out "$OUT" 2>&1 | grep -v "^Module" | tee "$OUT/bench.log" | tail -6
+room 70 && FILLSIM_SOLVER_DEVICE=cuda timeout 60 python3 -m pytest -q -p no:cacheprovider \
+  tests/solver 2>&1 | tee "$OUT/gpu_tests.log" | tail -2
+room 80 && timeout 75 python3 -m fillsim.server.bench.profile --device cuda --cases paper,batch32 \
+  2>&1 | grep -v "^Module" | tee "$OUT/profile.log" | tail -40
 if [ -d .basesrv/server ] && room 100; then
   mkdir -p "$OUT/base" && ln -sfn "$PWD/.basesrv/server" fillsim/server
   FILLSIM_COMMIT="${BASE_COMMIT:-base}" timeout 90 python3 -m fillsim.cli bench --device cuda \
@@ -26,10 +31,6 @@ if [ -d .basesrv/server ] && room 100; then
     --no-reference --out "$OUT/base" 2>&1 | grep -v "^Module" | tee "$OUT/base.log" | tail -5
   ln -sfn "$PWD/server" fillsim/server
 fi
-room 70 && FILLSIM_SOLVER_DEVICE=cuda timeout 60 python3 -m pytest -q -p no:cacheprovider \
-  tests/solver 2>&1 | tee "$OUT/gpu_tests.log" | tail -2
-room 80 && timeout 75 python3 -m fillsim.server.bench.profile --device cuda --cases paper,batch32 \
-  2>&1 | grep -v "^Module" | tee "$OUT/profile.log" | tail -40
 # design questions, cheapest first: the list skin (0.1 by default; the CPU's best is
 # 0.05-0.1) and the 32-lane passes at batch32's 94k slots (auto: one thread per particle)
 for variant in "--skin 0.05" "--skin 0.2" "--tiled on --cases batch32"; do

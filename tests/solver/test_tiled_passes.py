@@ -13,8 +13,14 @@ from __future__ import annotations
 
 import numpy as np
 import warp as wp
-from fillsim.server.solver import BatchedSolver
-from fillsim.server.solver.builders import paper_scene, paper_tool_path
+from fillsim.server.solver import BatchedSolver, Kind
+from fillsim.server.solver.builders import (
+    lattice,
+    make_spec,
+    material,
+    paper_scene,
+    paper_tool_path,
+)
 
 STEPS = 30
 
@@ -81,3 +87,33 @@ def test_tiled_passes_with_32_lanes_on_cpu_blocks_match_serial(device: str) -> N
                   for a, b in zip(serial, tiled, strict=True))
     assert differs  # 32 lanes really reduced in another order
     _agree_to_rounding(serial, tiled, h)
+
+
+def test_tiled_passes_match_serial_under_strong_compression(device: str) -> None:
+    # Spacing h/5: ~520 neighbours within h (lists of 128 overflow, every particle walks
+    # the grid in both passes) and ~80 candidates in a walk's row, past the 64 that a
+    # lane's bonded-candidate mask covers: the bond pass re-checks those rows instead.
+    if device != "cpu":
+        return  # the bit-for-bit comparison needs one-lane tiles
+    h = 2e-3
+    spacing = h / 5
+    group = (lattice((8, 8, 8), spacing), Kind.FILLING,
+             material(1000.0, spacing, h, 20.0, 0.1, 1e4))
+    runs = []
+    for tiled in (False, True):
+        solver = BatchedSolver(dt=2e-5, substeps=2, device=device, tiled=tiled)
+        sid = solver.add_scene(make_spec([group], h=h, adhesion_a=0.6 * h, adhesion_b=0.9 * h))
+        states = []
+        for _ in range(4):
+            solver.step()
+            st = solver.read()[sid]
+            # the bond lists themselves, in visit order (what the next substep searches)
+            lists = [solver._arrays[n].numpy().copy() for n in ("bonds0", "bonds1", "nb0", "nb1")]
+            states.append((st, lists))
+        runs.append(states)
+    assert runs[0][-1][0].bonded.any()
+    for (a, lists_a), (b, lists_b) in zip(*runs, strict=True):
+        for name in ("positions", "velocities", "bonded"):
+            assert np.array_equal(getattr(a, name), getattr(b, name)), name
+        for la, lb in zip(lists_a, lists_b, strict=True):
+            assert np.array_equal(la, lb)

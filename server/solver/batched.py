@@ -121,7 +121,11 @@ class BatchedSolver:
             raise ValueError("dt must be > 0 and substeps >= 1")
         # the list radius's margin, a fraction of r_search: a trade (fewer rebuilds, longer
         # lists) whose best value depends on the device, hence a parameter
-        if not (isinstance(neighbour_skin, int | float) and 0.0 < neighbour_skin <= 1.0):
+        try:
+            skin = float(neighbour_skin)
+        except (TypeError, ValueError):
+            skin = math.nan
+        if not 0.0 < skin <= 1.0:  # NaN fails too
             raise ValueError(f"neighbour_skin must be in (0, 1], not {neighbour_skin!r}")
         if integrator not in ("semi_implicit", "explicit"):
             raise ValueError(f"integrator: 'semi_implicit' or 'explicit', not {integrator!r}")
@@ -129,7 +133,7 @@ class BatchedSolver:
         self.substeps = int(substeps)
         self.integrator = integrator
         self.max_bonds = int(max_bonds)
-        self.neighbour_skin = float(neighbour_skin)
+        self.neighbour_skin = skin
         self.max_neighbours = int(max_neighbours)
         self.blowup_check_every = max(1, int(blowup_check_every))
         self.device = wp.get_device(device)

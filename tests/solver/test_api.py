@@ -93,6 +93,6 @@ def test_neighbour_skin_sets_the_list_radius(device: str) -> None:
         sid = solver.add_scene(_spec())
         solver.step()
         assert solver.read_arrays(sid, "nnbr")["nnbr"][centre] == expected
-    for bad in (0.0, -0.1, 1.5, float("nan")):
+    for bad in (0.0, -0.1, 1.5, float("nan"), "wide", None):
         with pytest.raises(ValueError, match="neighbour_skin"):
             BatchedSolver(dt=5e-5, device=device, neighbour_skin=bad)

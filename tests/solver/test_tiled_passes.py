@@ -12,6 +12,7 @@ reduced in another order, so the two agree to rounding, not to the bit.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import warp as wp
 from fillsim.server.solver import BatchedSolver, Kind
 from fillsim.server.solver.builders import (
@@ -94,7 +95,7 @@ def test_tiled_passes_match_serial_under_strong_compression(device: str) -> None
     # the grid in both passes) and ~80 candidates in a walk's row, past the 64 that a
     # lane's bonded-candidate mask covers: the bond pass re-checks those rows instead.
     if device != "cpu":
-        return  # the bit-for-bit comparison needs one-lane tiles
+        pytest.skip("the bit-for-bit comparison needs one-lane tiles (CPU)")
     h = 2e-3
     spacing = h / 5
     group = (lattice((8, 8, 8), spacing), Kind.FILLING,

@@ -99,6 +99,21 @@ def _as(a, shape, dtype, name: str) -> np.ndarray:
     return arr
 
 
+def neighbour_skin_fraction(value) -> float:
+    """The lists' radius margin as a fraction of r_search, checked: in (0, 1].
+
+    A trade (fewer rebuilds against longer lists) whose best value depends on the device,
+    hence a parameter of the solver and of `fillsim bench --skin`.
+    """
+    try:
+        skin = float(value)
+    except (TypeError, ValueError):
+        skin = math.nan
+    if not 0.0 < skin <= 1.0:  # NaN fails too
+        raise ValueError(f"neighbour_skin must be in (0, 1], not {value!r}")
+    return skin
+
+
 class BatchedSolver:
     """Steps many scenes together; see docs/architecture.md (solver core)."""
 
@@ -119,14 +134,7 @@ class BatchedSolver:
     ) -> None:
         if dt <= 0.0 or substeps < 1:
             raise ValueError("dt must be > 0 and substeps >= 1")
-        # the list radius's margin, a fraction of r_search: a trade (fewer rebuilds, longer
-        # lists) whose best value depends on the device, hence a parameter
-        try:
-            skin = float(neighbour_skin)
-        except (TypeError, ValueError):
-            skin = math.nan
-        if not 0.0 < skin <= 1.0:  # NaN fails too
-            raise ValueError(f"neighbour_skin must be in (0, 1], not {neighbour_skin!r}")
+        skin = neighbour_skin_fraction(neighbour_skin)
         if integrator not in ("semi_implicit", "explicit"):
             raise ValueError(f"integrator: 'semi_implicit' or 'explicit', not {integrator!r}")
         self.dt = float(dt)
@@ -611,6 +619,7 @@ class BatchedSolver:
         dt = self.dt
         semi = 1 if self.integrator == "semi_implicit" else 0
         mn = self.max_neighbours
+        finish_threads = T + nsc  # slots, then one per scene (its launch dim and grid stride)
         ops: list = []
 
         def rec(kernel, dim, inputs):
@@ -649,11 +658,11 @@ class BatchedSolver:
                 a["stale"], a["fast"], a["nfast"], a["near_fast"], mn, a["nbr"],
                 a["nnbr"], a["list_bonds"], self.max_bonds, bp, np_, bn, nn, a["overflow"],
                 a["accel"], a["tool_f"], a["flags"]]))
-            ops.append(rec(K.finish_substep, T + nsc, [
+            ops.append(rec(K.finish_substep, finish_threads, [
                 T, a["x"], a["v"], a["accel"], a["kind"], a["scene"], a["params"], dt, semi,
                 a["tool_start"], a["tool_slots"], a["tool_f"], a["pose_from_p"], a["pose_to_p"],
                 alpha, 1.0 / self.substeps, 1 if k == 0 else 0, a["force_out"], a["torque_out"],
-                a["bad"], a["stale"], a["nfast"], a["counts"], a["near_fast"], T + nsc]))
+                a["bad"], a["stale"], a["nfast"], a["counts"], a["near_fast"], finish_threads]))
         return ops
 
     def _any_fast(self) -> bool:

@@ -1031,11 +1031,10 @@ def forces_tiled(
         for r0 in range(0, n_rows, lanes):
             rng = walk_row(p, xi, wb, r0 + lane, n_rows, p.r2_search, first)
             mine = int(0)
-            # bit q - rng[0]: candidate q bonded, so that the pass writing the bonds in
-            # visit order re-runs no bond search (rows of up to 64 candidates; longer ones,
-            # under strong compression, re-check as before)
+            # bit k: the row's k-th candidate bonded, so that the pass writing the bonds in
+            # visit order runs no second bond search for the first 64 candidates of a row
+            # (more only under strong compression: those are re-checked)
             seen = wp.uint64(0)
-            short_row = rng[1] - rng[0] <= 64
             for q in range(rng[0], rng[1]):
                 j = order[q]
                 if j != i:
@@ -1045,28 +1044,27 @@ def forces_tiled(
                     f += df
                     touching = touching | touch
                     mine += on
-                    if on == 1 and short_row:
+                    if on == 1 and q - rng[0] < 64:
                         seen = seen | (wp.uint64(1) << wp.uint64(q - rng[0]))
             at = nb + wp.untile(wp.tile_scan_inclusive(wp.tile(mine))) - mine
-            if mine > 0 and short_row:
-                for q in range(rng[0], rng[1]):
-                    if ((seen >> wp.uint64(q - rng[0])) & wp.uint64(1)) != wp.uint64(0):
-                        if at < max_bonds:
-                            bonds_next[base + at] = order[q] - p.slot_offset
-                        at += 1
-            elif mine > 0:
+            if mine > 0:
                 for q in range(rng[0], rng[1]):
                     j = order[q]
-                    if j != i:
+                    bonded = int(0)
+                    if q - rng[0] < 64:
+                        if ((seen >> wp.uint64(q - rng[0])) & wp.uint64(1)) != wp.uint64(0):
+                            bonded = 1
+                    elif j != i:
                         kj = kind[j]
                         d = xi - x[j]
                         r2 = wp.dot(d, d)
                         if pair_interacts(ki, kj, r2, p) == 1:
-                            if pair_bonded(i, j, ki, kj, wp.sqrt(r2), local_i, p, max_bonds,
-                                           bonds_prev, nbonds_prev, -1) == 1:
-                                if at < max_bonds:
-                                    bonds_next[base + at] = j - p.slot_offset
-                                at += 1
+                            bonded = pair_bonded(i, j, ki, kj, wp.sqrt(r2), local_i, p,
+                                                 max_bonds, bonds_prev, nbonds_prev, -1)
+                    if bonded == 1:
+                        if at < max_bonds:
+                            bonds_next[base + at] = j - p.slot_offset
+                        at += 1
             nb += wp.tile_sum(wp.tile(mine))[0]
     f_total = wp.tile_sum(wp.tile(f, preserve_type=True))[0]
     touch_total = wp.tile_sum(wp.tile(touching))[0]

@@ -33,12 +33,12 @@ if [ -d .basesrv/server ] && room 100; then
 fi
 # design questions, cheapest first: the list skin (0.1 by default; the CPU's best is
 # 0.05-0.1) and the 32-lane passes at batch32's 94k slots (auto: one thread per particle)
-for variant in "--skin 0.05" "--skin 0.2" "--tiled on --cases batch32"; do
+for variant in "paper,batch32 --skin 0.05" "paper,batch32 --skin 0.2" "batch32 --tiled on"; do
   room 45 || break
   tag=$(echo "$variant" | tr -cd 'a-z0-9.')
   mkdir -p "$OUT/$tag"
-  # shellcheck disable=SC2086
-  timeout 40 python3 -m fillsim.cli bench --device cuda --cases paper,batch32 $variant --repeats 9 \
+  # shellcheck disable=SC2086  # the variant is the cases and then its options
+  timeout 40 python3 -m fillsim.cli bench --device cuda --cases $variant --repeats 9 \
     --no-reference --out "$OUT/$tag" 2>&1 | grep -v "^Module" | tee "$OUT/$tag.log" | tail -3
 done
 rm -f fillsim/server

@@ -16,7 +16,9 @@ const THUMB_RATE_HZ = 4;
 export class ThumbnailGrid {
   constructor(wire) {
     this.wire = wire;
-    this.renderer = new THREE.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
+    // Each scene is copied out right after its render, in the same task, while the drawing
+    // buffer is still valid: no need to keep it (a copy per frame on some GPUs).
+    this.renderer = new THREE.WebGLRenderer({ antialias: true });
     this.renderer.setSize(THUMB_W, THUMB_H, false);
     this.entries = new Map(); // sid -> {live, store, stream, canvas, version, dirty, onStatus}
     this._timer = setInterval(() => this.renderChanged(), 1000 / THUMB_RATE_HZ);

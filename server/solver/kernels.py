@@ -371,10 +371,8 @@ def list_density(
     for k in range(count):
         j = p.slot_offset + (nbr[base + k] & LIST_SLOT_MASK)
         d = xi - x[j]
-        r2 = wp.dot(d, d)
-        if r2 < p.h2:
-            w = p.h2 - r2
-            acc += mass[j] * w * w * w
+        w = wp.max(p.h2 - wp.dot(d, d), 0.0)  # branch-free: ~a quarter of entries lie past h
+        acc += mass[j] * w * w * w
     return acc
 
 
@@ -588,14 +586,14 @@ def pair_terms(
         r = wp.sqrt(r2)
         e = d * (1.0 / r)  # unit vector from j to i
         vol_j = volume[j]
-        if r < p.h:
-            hr = p.h - r
-            # eqn 5, repulsive along e
-            f += (0.5 * (pi + pressure[j]) * vol_j * p.c_spiky * hr * hr) * e
-            # eqn 4
-            f += (0.5 * (mui + viscosity[j]) * vol_j * p.c_visc * hr) * (v[j] - vi)
-            if kj == KIND_WALL:
-                touch = 1
+        # branch-free (hr = 0 past h): whether an entry lies within h is a coin toss
+        hr = wp.max(p.h - r, 0.0)
+        # eqn 5, repulsive along e
+        f += (0.5 * (pi + pressure[j]) * vol_j * p.c_spiky * hr * hr) * e
+        # eqn 4
+        f += (0.5 * (mui + viscosity[j]) * vol_j * p.c_visc * hr) * (v[j] - vi)
+        if kj == KIND_WALL and hr > 0.0:
+            touch = 1
         on = pair_bonded(i, j, ki, kj, r, local_i, p, max_bonds, bonds_prev, nbonds_prev,
                          known)
         if on == 1 and r >= p.adh_a:

@@ -533,19 +533,20 @@ def pair_bonded(
     # Adhesion hysteresis (Fig. 2): on below A, kept while r <= B, off beyond B.
     # No adhesion between tool and wall. known: whether i's bond list holds j, from the
     # list entry (0 or 1), or -1: search the bond list.
-    on = int(0)
-    if r <= p.adh_b and not (ki == KIND_TOOL and kj == KIND_WALL):
-        if r < p.adh_a:
-            on = 1
-        else:
-            on = known
-            if known < 0:
-                on = bond_list_has(bonds_prev, nbonds_prev, i, max_bonds, j - p.slot_offset)
-            # Both ends must hold the bond (wall ends keep no list): the pair agrees. Two
-            # complete lists agree by themselves (both ends decide from the same distance
-            # and the same previous bonds), so j's list is searched only when partial.
-            if on == 1 and kj != KIND_WALL and nbonds_prev[j] >= BOND_PARTIAL:
-                on = bond_list_has(bonds_prev, nbonds_prev, j, max_bonds, local_i)
+    # Branch-light: where a list entry lies against A and B is a coin toss per entry;
+    # the bond list searches below are rare (grid walks, partial lists).
+    near = wp.where(r <= p.adh_b and not (ki == KIND_TOOL and kj == KIND_WALL), 1, 0)
+    below = wp.where(r < p.adh_a, 1, 0)
+    held = known
+    if known < 0 and near == 1 and below == 0:
+        held = bond_list_has(bonds_prev, nbonds_prev, i, max_bonds, j - p.slot_offset)
+    # Both ends must hold the bond (wall ends keep no list): the pair agrees. Two
+    # complete lists agree by themselves (both ends decide from the same distance and
+    # the same previous bonds), so j's list is searched only when partial.
+    if near == 1 and below == 0 and held == 1 and kj != KIND_WALL:
+        if nbonds_prev[j] >= BOND_PARTIAL:
+            held = bond_list_has(bonds_prev, nbonds_prev, j, max_bonds, local_i)
+    on = near * wp.max(below, wp.where(held == 1, 1, 0))
     return on
 
 

@@ -6,11 +6,12 @@
 #   on a GPU come first); the solver's per-op profile (eager and in-graph); the previous
 #   kernels on the same card (.basesrv/server: `git archive <base> server | tar -x -C
 #   .basesrv`, then this commit's server/bench copied over it so both get the same
-#   warm-up; BASE_COMMIT=<base>); bench variants
+#   warm-up; BASE_COMMIT=<base>); an experimental copy in .expsrv/server the same way
+#   (EXP_COMMIT=<label>), if carried; bench variants
 #   (list skin 0.05 and 0.2, 32-lane passes at batch32); a load run of
 #   CLIENTS clients that ends inside the call (what is left, up to 300 s of clients).
 # The full 32 x 600 s load run needs two calls of its own: gpu_load.sh start, then wait.
-# carry: [".gpu/warp.part01", ".whl", ".basesrv"]
+# carry: [".gpu/warp.part01", ".whl", ".basesrv"] (and ".expsrv" for an experiment)
 set -u
 mkdir -p /tmp/wpx && cat /tmp/wp/warp.part00 .gpu/warp.part01 | xz -d | tar -x -C /tmp/wpx || exit 1
 export PYTHONPATH=/tmp/wpx PYTHONUNBUFFERED=1 WARP_CACHE_PATH=/tmp/wcache
@@ -29,6 +30,15 @@ if [ -d .basesrv/server ] && room 100; then
   FILLSIM_COMMIT="${BASE_COMMIT:-base}" timeout 90 python3 -m fillsim.cli bench --device cuda \
     --cases "$CASES" --repeats 9 \
     --no-reference --out "$OUT/base" 2>&1 | grep -v "^Module" | tee "$OUT/base.log" | tail -5
+  ln -sfn "$PWD/server" fillsim/server
+fi
+# an experimental solver copy, if carried (.expsrv/server, made like .basesrv from a
+# branch or patch): the same cases, so base, this commit and the experiment share a card
+if [ -d .expsrv/server ] && room 90; then
+  mkdir -p "$OUT/exp" && ln -sfn "$PWD/.expsrv/server" fillsim/server
+  FILLSIM_COMMIT="${EXP_COMMIT:-experiment}" timeout 80 python3 -m fillsim.cli bench --device cuda \
+    --cases "$CASES" --repeats 9 \
+    --no-reference --out "$OUT/exp" 2>&1 | grep -v "^Module" | tee "$OUT/exp.log" | tail -5
   ln -sfn "$PWD/server" fillsim/server
 fi
 # design questions, cheapest first: the list skin (0.1 by default; the CPU's best is

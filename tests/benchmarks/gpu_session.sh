@@ -7,7 +7,9 @@
 #   kernels on the same card (.basesrv/server: `git archive <base> server | tar -x -C
 #   .basesrv`, then this commit's server/bench copied over it so both get the same
 #   warm-up; BASE_COMMIT=<base>); an experimental copy in .expsrv/server the same way
-#   (EXP_COMMIT=<label>), if carried; bench variants
+#   (EXP_COMMIT=<label>), if carried, e.g. `mkdir .expsrv && git archive HEAD server | tar
+#   -x -C .expsrv && (cd .expsrv && patch -p1 < ../tests/benchmarks/experiments/X.patch)`;
+#   bench variants
 #   (list skin 0.05 and 0.2, 32-lane passes at batch32); a load run of
 #   CLIENTS clients that ends inside the call (what is left, up to 300 s of clients).
 # The full 32 x 600 s load run needs two calls of its own: gpu_load.sh start, then wait.

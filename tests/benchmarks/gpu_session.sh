@@ -27,22 +27,18 @@ room 70 && FILLSIM_SOLVER_DEVICE=cuda timeout 60 python3 -m pytest -q -p no:cach
   tests/solver 2>&1 | tee "$OUT/gpu_tests.log" | tail -2
 room 80 && timeout 75 python3 -m fillsim.server.bench.profile --device cuda --cases paper,batch32 \
   2>&1 | grep -v "^Module" | tee "$OUT/profile.log" | tail -40
-if [ -d .basesrv/server ] && room 100; then
-  mkdir -p "$OUT/base" && ln -sfn "$PWD/.basesrv/server" fillsim/server
-  FILLSIM_COMMIT="${BASE_COMMIT:-base}" timeout 90 python3 -m fillsim.cli bench --device cuda \
-    --cases "$CASES" --repeats 9 \
-    --no-reference --out "$OUT/base" 2>&1 | grep -v "^Module" | tee "$OUT/base.log" | tail -5
+# bench_copy DIR TAG COMMIT: the same cases with another solver copy (DIR/server), on
+# this card, without Warp's example (the run above has it)
+bench_copy() {
+  [ -d "$1/server" ] && room 100 || return 0
+  mkdir -p "$OUT/$2" && ln -sfn "$PWD/$1/server" fillsim/server
+  FILLSIM_COMMIT="$3" timeout 90 python3 -m fillsim.cli bench --device cuda --cases "$CASES" \
+    --repeats 9 --no-reference --out "$OUT/$2" 2>&1 | grep -v "^Module" | tee "$OUT/$2.log" | tail -5
   ln -sfn "$PWD/server" fillsim/server
-fi
-# an experimental solver copy, if carried (.expsrv/server, made like .basesrv from a
-# branch or patch): the same cases, so base, this commit and the experiment share a card
-if [ -d .expsrv/server ] && room 90; then
-  mkdir -p "$OUT/exp" && ln -sfn "$PWD/.expsrv/server" fillsim/server
-  FILLSIM_COMMIT="${EXP_COMMIT:-experiment}" timeout 80 python3 -m fillsim.cli bench --device cuda \
-    --cases "$CASES" --repeats 9 \
-    --no-reference --out "$OUT/exp" 2>&1 | grep -v "^Module" | tee "$OUT/exp.log" | tail -5
-  ln -sfn "$PWD/server" fillsim/server
-fi
+}
+bench_copy .basesrv base "${BASE_COMMIT:-base}"
+# an experimental copy (.expsrv/server, made like .basesrv from a patch), if carried
+bench_copy .expsrv exp "${EXP_COMMIT:-experiment}"
 # design questions, cheapest first: the list skin (0.1 by default; the CPU's best is
 # 0.05-0.1) and the 32-lane passes at batch32's 94k slots (auto: one thread per particle)
 for variant in "paper,batch32 --skin 0.05" "paper,batch32 --skin 0.2" "batch32 --tiled on"; do

@@ -353,6 +353,17 @@ def rebuild_neighbours(
 
 
 @wp.func
+def list_poly6(p: SceneParams, xi: wp.vec3, x: wp.array[wp.vec3], mass: wp.array[float],
+               j: int) -> float:
+    # One list entry's eqn 6 term (unnormalised), branch-free: about a quarter of a list's
+    # entries lie past h, a coin toss per entry for a branch. Shared by the serial and the
+    # tiled pass, so their sums stay the same bits.
+    d = xi - x[j]
+    w = wp.max(p.h2 - wp.dot(d, d), 0.0)
+    return mass[j] * w * w * w
+
+
+@wp.func
 def list_density(
     i: int,
     xi: wp.vec3,
@@ -369,10 +380,7 @@ def list_density(
     acc = start
     base = i * max_neighbours
     for k in range(count):
-        j = p.slot_offset + (nbr[base + k] & LIST_SLOT_MASK)
-        d = xi - x[j]
-        w = wp.max(p.h2 - wp.dot(d, d), 0.0)  # branch-free: ~a quarter of entries lie past h
-        acc += mass[j] * w * w * w
+        acc += list_poly6(p, xi, x, mass, p.slot_offset + (nbr[base + k] & LIST_SLOT_MASK))
     return acc
 
 
@@ -923,12 +931,7 @@ def density_pressure_tiled(
         if lane == 0:
             acc = list_start(i, p, kind, mass, static_rho)  # as list_density
         for k in range(lane, nnbr[i], lanes):
-            j = p.slot_offset + (nbr[base + k] & LIST_SLOT_MASK)
-            d = xi - x[j]
-            r2 = wp.dot(d, d)
-            if r2 < p.h2:
-                w = p.h2 - r2
-                acc += mass[j] * w * w * w
+            acc += list_poly6(p, xi, x, mass, p.slot_offset + (nbr[base + k] & LIST_SLOT_MASK))
     total = wp.tile_sum(wp.tile(acc))
     if lane == 0:
         store_density(i, total[0] * p.c_poly6, mass, rest_density, k_pressure, rho, volume,

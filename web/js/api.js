@@ -1,9 +1,10 @@
 // api.js: the hub's REST API as seen by the pages. Operations are found by their stable
 // OpenAPI operation ids in /api/openapi.json (method and path come from the server, not
 // from this file); the table OPS names the ones the pages use. Adds the JWT, decodes JSON,
-// turns errors into ApiError with the hub's detail, and sends a 401 back to the login.
+// turns errors into ApiError with the hub's detail, and sends an expired or refused login
+// (no token left, or a 401) to the login page.
 
-import { loadAuth, logout } from "./auth.js";
+import { loadAuth, loginExpired } from "./auth.js";
 
 // page's name -> candidate operation ids (first one the server has wins).
 export const OPS = {
@@ -92,21 +93,25 @@ function fillPath(path, params, query) {
   return qs ? `${url}?${qs}` : url;
 }
 
+function expired() {
+  loginExpired();
+  return new ApiError(401, "Your login expired: log in again.");
+}
+
 /** Call an operation: params fill the path, query the query string, body is JSON. */
 export async function call(name, { params = {}, query = {}, body = undefined, signal } = {}) {
   const op = await resolve(name);
   if (!op) throw new ApiError(404, `this server has no ${name} operation (${(OPS[name] ?? [name]).join(", ")})`);
   const auth = loadAuth();
-  const headers = {};
-  if (auth) headers.Authorization = `Bearer ${auth.token}`;
+  // Every page that calls the API has logged in (requireLogin), so no token here means it
+  // ran out while the page was open: asking without one could only be refused.
+  if (!auth) throw expired();
+  const headers = { Authorization: `Bearer ${auth.token}` };
   if (body !== undefined) headers["Content-Type"] = "application/json";
   const res = await fetch(fillPath(op.path, params, query), {
     method: op.method, headers, signal, body: body === undefined ? undefined : JSON.stringify(body),
   });
-  if (res.status === 401 && auth) {
-    logout();
-    throw new ApiError(401, "logged out");
-  }
+  if (res.status === 401) throw expired(); // run out on the hub's clock, or revoked
   const text = await res.text();
   let data = null;
   if (text) { try { data = JSON.parse(text); } catch { data = text; } }

@@ -1,8 +1,11 @@
 // auth.js: the OAuth2 password flow against the hub (POST /api/auth/token, form-encoded)
 // and the JWT kept in sessionStorage for this tab only. Pages call requireLogin() first;
-// it sends a visitor without a valid token back to the login page.
+// it sends a visitor without a valid token back to the login page, and sends an open page
+// there (saying the login expired) when the token runs out or the hub refuses it.
 
 const KEY = "fillsim.auth";
+// The login page shows its "your login expired" notice when its URL ends in this anchor.
+export const EXPIRED_ANCHOR = "login-expired";
 
 export function saveAuth(tokenReply) {
   const expiresAt = Date.now() + (tokenReply.expires_in ?? 3600) * 1000;
@@ -14,19 +17,39 @@ export function saveAuth(tokenReply) {
   return auth;
 }
 
-export function loadAuth() {
+function storedAuth() {
   try {
     const auth = JSON.parse(sessionStorage.getItem(KEY) ?? "null");
-    if (!auth || !auth.token || auth.expiresAt <= Date.now()) return null;
-    return auth;
+    return auth && auth.token ? auth : null;
   } catch {
     return null;
   }
 }
 
+export function loadAuth() {
+  const auth = storedAuth();
+  return auth && auth.expiresAt > Date.now() ? auth : null;
+}
+
 export function logout() {
   sessionStorage.removeItem(KEY);
   location.href = "/index.html";
+}
+
+function loginUrl(expired) {
+  const back = encodeURIComponent(location.pathname + location.search);
+  return `/index.html?next=${back}${expired ? `#${EXPIRED_ANCHOR}` : ""}`;
+}
+
+let expiring = false;
+
+/** The login ran out or the hub refused it: off to the login page, which says so and
+ *  brings the user back here afterwards. Safe to call more than once. */
+export function loginExpired() {
+  if (expiring) return;
+  expiring = true;
+  sessionStorage.removeItem(KEY);
+  location.href = loginUrl(true);
 }
 
 /** Exchange username and password for a JWT; throws an Error with the hub's detail. */
@@ -53,17 +76,28 @@ export function homeFor(role) {
   return role === "student" ? "/student.html" : "/tutor.html";
 }
 
-/** The stored login, or a redirect to the login page (returns null then). */
+// setTimeout's delay is a signed 32-bit count of ms (~24.8 days); longer ones fire at once.
+const MAX_TIMER_MS = 2 ** 31 - 1;
+
+function expireWhenDue(auth) {
+  const left = auth.expiresAt - Date.now();
+  if (left <= 0) { loginExpired(); return; }
+  setTimeout(() => expireWhenDue(auth), Math.min(left, MAX_TIMER_MS));
+}
+
+/** The stored login, or a redirect to the login page (returns null then). An open page
+ *  goes to the login page by itself when the token's lifetime is over. */
 export function requireLogin(roles = null) {
   const auth = loadAuth();
   if (!auth) {
-    const back = encodeURIComponent(location.pathname + location.search);
-    location.href = `/index.html?next=${back}`;
+    if (storedAuth()) loginExpired(); // a login this tab had, run out
+    else location.href = loginUrl(false);
     return null;
   }
   if (roles && !roles.includes(auth.role)) {
     location.href = homeFor(auth.role);
     return null;
   }
+  expireWhenDue(auth);
   return auth;
 }

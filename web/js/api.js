@@ -119,6 +119,12 @@ export async function call(name, { params = {}, query = {}, body = undefined, si
   return data;
 }
 
+/** Whether the hub still takes this tab's login; when it does not, call() has already
+ *  sent the page to the login. Other failures (the hub unreachable) count as holding. */
+export async function loginHolds() {
+  try { await call("me"); return true; } catch (err) { return err.status !== 401; }
+}
+
 /** Absolute ws:// or wss:// URL of a WebSocket path on this origin with the JWT added. */
 export function wsUrl(path, extra = {}) {
   const auth = loadAuth();

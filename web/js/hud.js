@@ -50,13 +50,20 @@ export class Hud {
   showConnection(status, detail) {
     this._text("connection", detail ? `${status} (${detail})` : status);
     if (this.fields.connection) this.fields.connection.dataset.status = status;
-    this.warn("disconnect", status === "reconnecting" || status === "refused"
-      ? `Disconnected from the server${detail ? `: ${detail}` : ""}; reconnecting by itself` : null);
+    // Only a drop retries; a refusal is final and is explained by showRefused().
+    this.warn("disconnect", status === "reconnecting"
+      ? `Disconnected from the server${detail ? ` (${detail})` : ""}; reconnecting by itself` : null);
     this.warn("lag", status === "lagging" ? `Server lag: ${detail}` : null);
   }
 
-  /** Set (or clear with null) a warning by key. */
-  warn(key, message) {
+  /** The server refused the stream for good (the stream no longer retries). */
+  showRefused(reason, { loginExpired = false } = {}) {
+    this.warn("refused", loginExpired ? "Your login expired: log in again."
+      : `You can't view this session${reason ? ` (${reason})` : ""}.`);
+  }
+
+  /** Set (or clear with null) a warning by key; `link` ({href, text}) follows the text. */
+  warn(key, message, link = null) {
     const box = this.fields.warnings;
     if (!box) return;
     const had = this.warnings.get(key);
@@ -64,11 +71,18 @@ export class Hud {
       if (had) { had.remove(); this.warnings.delete(key); }
       return;
     }
-    if (had) { if (had.textContent !== message) had.textContent = message; return; }
-    const li = document.createElement("li");
+    const sig = JSON.stringify([message, link?.href, link?.text]);
+    if (had?.dataset.sig === sig) return; // unchanged: no DOM write
+    const li = had ?? document.createElement("li");
     li.className = `warning warning-${key}`;
-    li.textContent = message;
-    box.appendChild(li);
-    this.warnings.set(key, li);
+    li.dataset.sig = sig;
+    li.textContent = link ? `${message} ` : message;
+    if (link) {
+      const a = document.createElement("a");
+      a.href = link.href;
+      a.textContent = link.text;
+      li.appendChild(a);
+    }
+    if (!had) { box.appendChild(li); this.warnings.set(key, li); }
   }
 }

@@ -3,7 +3,7 @@
 // keeps the HUD current, sends the mouse/keyboard tool pose and the actions to the hub.
 
 import { requireLogin } from "./auth.js";
-import { call } from "./api.js";
+import { call, loginHolds } from "./api.js";
 import { loadWire } from "./wire.js";
 import { ParticleStore } from "./particles.js";
 import { LiveScene } from "./live_scene.js";
@@ -111,6 +111,30 @@ async function runSession(wire, sid, watching) {
   const drive = gl ? new ToolDrive(view, (p, q) => { sender?.push(p, q); hud.warn("pose", null); }) : null;
   if (drive) drive.enabled = !watching;
 
+  // Where the scores of this attempt are shown: the student's own report, or for a tutor
+  // the report of the student watched.
+  const studentId = a?.student_id ?? (watching ? null : auth.userId);
+  const reportHref = `/report.html?${studentId ? `student=${studentId}&` : ""}session=${encodeURIComponent(sid)}`;
+  const showEnded = () => hud.warn("ended", "This attempt has ended.", {
+    href: reportHref,
+    text: watching ? `See ${a?.student_username ?? "the student"}'s progress report` : "See your progress report",
+  });
+
+  // A refused stream (not yours, no such session, login gone) never comes back: the
+  // actions stop too, and the HUD says why instead of promising a reconnect.
+  let refused = false;
+  const closeForGood = async (reason) => {
+    if (refused) return;
+    refused = true;
+    for (const b of $("#actions").querySelectorAll("button")) b.disabled = true;
+    if (drive) drive.enabled = false;
+    sender?.stop();
+    driveSocket?.close();
+    // The stream does not pass its close code on; whether the hub still takes the login
+    // tells 4401 (call() then sends the page to the login itself) from the others.
+    hud.showRefused(reason, { loginExpired: !(await loginHolds()) });
+  };
+
   const probe = { frames: 0, statics: 0, lastFrame: null, sessionId: sid, webgl: gl, store, view, live, drive, hud, sender };
   window.__fillsim = probe;
   let bounds = null; // the scene's [lo, hi] from its STATIC message
@@ -135,9 +159,13 @@ async function runSession(wire, sid, watching) {
       view?.requestRender();
       probe.frames++;
       probe.lastFrame = f;
-      if (f.flags & wire.flags.FRAME_ENDED) hud.warn("ended", "This attempt has ended. See your progress report.");
+      if (f.flags & wire.flags.FRAME_ENDED) showEnded();
     },
-    onStatus: (s, d) => hud.showConnection(s, d),
+    onStatus: (s, d) => {
+      hud.showConnection(s, d);
+      if (s === "refused") closeForGood(d);
+      else if (s === "ended") showEnded();
+    },
   });
   probe.stream = stream;
 
@@ -160,6 +188,7 @@ async function runSession(wire, sid, watching) {
   if (watching) return;
   const status = $("#action-status");
   const act = async (label, name, body, after) => {
+    if (refused) return; // the keys still come here; the buttons are disabled
     status.textContent = `${label}…`;
     try {
       const r = await call(name, { params: sidParams(sid), body });
@@ -187,7 +216,7 @@ async function runSession(wire, sid, watching) {
   $("#act-reset").addEventListener("click", () => act("Reset", "reset", undefined, () => { needSync = true; }));
   $("#act-end").addEventListener("click", () => {
     if (!confirm("End this attempt? It will be scored.")) return;
-    act("End", "end", undefined, () => { sender?.stop(); hud.warn("ended", "Attempt ended. Your scores are in the progress report."); });
+    act("End", "end", undefined, () => { sender?.stop(); showEnded(); });
   });
   window.addEventListener("keydown", (e) => {
     if (e.target instanceof HTMLInputElement || e.target instanceof HTMLSelectElement) return;

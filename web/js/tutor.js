@@ -84,15 +84,27 @@ async function refreshAssignments() {
   }
 }
 
-function health(state, frameAge) {
+/**
+ * Poses per second of wall-clock time since the previous poll of this card. The worker
+ * counts poses but its clock is simulated time, which runs slower than real time on a
+ * slow worker (a CPU): dividing by it overstated the client's rate several times.
+ * `last` keeps {poses, at} between calls; null until two polls have been seen.
+ */
+function poseRate(last, posesReceived, nowMs) {
+  if (!Number.isFinite(posesReceived)) return null;
+  const { poses, at } = last;
+  last.poses = posesReceived; last.at = nowMs;
+  if (poses === undefined || posesReceived < poses || nowMs <= at) return null;
+  return ((posesReceived - poses) * 1000) / (nowMs - at);
+}
+
+function health(state, frameAge, rate) {
   const st = state?.stats ?? {};
   const rtt = st.client_rtt_ms, age = st.last_pose_age_s;
   const bits = [];
   if (Number.isFinite(rtt)) bits.push(`RTT ${rtt.toFixed(1)} ms`);
   if (Number.isFinite(age)) bits.push(`pose ${age.toFixed(1)} s ago`);
-  if (Number.isFinite(st.poses_received) && Number.isFinite(st.sim_time) && st.sim_time > 0) {
-    bits.push(`${(st.poses_received / st.sim_time).toFixed(0)} poses/s`);
-  }
+  if (rate !== null) bits.push(`${rate.toFixed(0)} poses/s`);
   let level = "ok";
   if ((Number.isFinite(age) && age > 2) || frameAge > 3) level = "warn";
   if ((Number.isFinite(age) && age > 10) || frameAge > 10) level = "bad";
@@ -128,7 +140,7 @@ async function refreshSessions(thumbs, cards) {
     if (!c) {
       const el = makeCard(a);
       $("#sessions").appendChild(el);
-      c = { el, attempt: a, lastFrameAt: performance.now(), frame: null };
+      c = { el, attempt: a, lastFrameAt: performance.now(), frame: null, poses: {} };
       cards.set(a.session_id, c);
       thumbs?.add(a.session_id, el.querySelector("canvas"), {
         onFrame: (f) => { c.frame = f; c.lastFrameAt = performance.now(); },
@@ -144,7 +156,8 @@ async function refreshSessions(thumbs, cards) {
     c.el.querySelector(".numbers").textContent = lv
       ? `${formatTime(elapsed)} · fill ${(lv.fill * 100).toFixed(0)} % · voids ${(lv.void_volume * 1e9).toFixed(2)} mm³ · ${force.toFixed(1)} N · left ${formatTime(lv.time_left)}`
       : `${formatTime(elapsed)} · ${a.status}`;
-    const h = health(state, (performance.now() - c.lastFrameAt) / 1000);
+    const rate = poseRate(c.poses, state?.stats?.poses_received, performance.now());
+    const h = health(state, (performance.now() - c.lastFrameAt) / 1000, rate);
     const he = c.el.querySelector(".health");
     he.textContent = `${a.status} · ${h.text}`;
     he.className = `health health-${h.level}`;
@@ -162,6 +175,7 @@ async function refreshFinished() {
   const all = await call("sessions", { query: { limit: 100 } });
   const body = $("#finished tbody");
   const done = all.filter((a) => FINAL.has(a.status));
+  $("#no-finished").hidden = done.length > 0;
   const key = done.map((a) => `${a.session_id}:${a.status}:${a.scores ? 1 : 0}`).join(",");
   if (body.dataset.key === key) return;
   body.dataset.key = key;

@@ -17,7 +17,7 @@ from fillsim.schemas.control import Reply, SessionCommand, SessionStats, StartSe
 from fillsim.schemas.keys import session_key
 from fillsim.server.hub.counters import HubCounters
 from fillsim.server.hub.directory import WorkerDirectory
-from fillsim.server.hub.errors import HubError, NotLive, NoWorker, WorkerFailed
+from fillsim.server.hub.errors import HubError, NotLive, NoWorker, StudentBusy, WorkerFailed
 from fillsim.server.hub.recorder import Recorder
 from fillsim.server.hub.relay import FrameRelay
 from fillsim.server.hub.replay import ReplayRegistry, ReplaySession, build_spec, recorded_scale
@@ -28,8 +28,8 @@ from fillsim.server.store import attempts as attempt_queries
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Hub", "HubError", "NoWorker", "NotLive", "WorkerFailed", "LiveSession",
-           "ReplaySession"]
+__all__ = ["Hub", "HubError", "NoWorker", "NotLive", "StudentBusy", "WorkerFailed",
+           "LiveSession", "ReplaySession"]
 
 FORGET_AFTER_S = 120.0  # a finished session's last frame stays for late viewers
 SUMMARY_WAIT_S = 5.0
@@ -65,7 +65,20 @@ class Hub:
     # ------------------------------------------------------------ sessions
 
     def start_session(self, student_id: int, student_name: str, exercise_id: int,
-                      exercise: str) -> tuple[LiveSession, Reply]:
+                      exercise: str, *, one_per_student: bool = True
+                      ) -> tuple[LiveSession, Reply]:
+        """Place a new live session. With one_per_student (student accounts), StudentBusy
+        when the student already holds one: a lab's slots are shared by its students."""
+        if not one_per_student:
+            return self._start_session(student_id, student_name, exercise_id, exercise)
+        self.registry.claim_student(student_id)
+        try:
+            return self._start_session(student_id, student_name, exercise_id, exercise)
+        finally:
+            self.registry.release_student(student_id)
+
+    def _start_session(self, student_id: int, student_name: str, exercise_id: int,
+                       exercise: str) -> tuple[LiveSession, Reply]:
         entry = self.directory.place()
         if entry is None:
             raise NoWorker("no simulation worker with a free slot is online; try again later")
@@ -93,6 +106,7 @@ class Hub:
                 SUMMARY_WAIT_S)
             raise WorkerFailed(f"could not start the session: {error}")
         live.scene = dict(reply.data)
+        live.started = True
         log.info("session %s (%s) placed on %s", session_id, exercise, entry.worker_id)
         return live, reply
 

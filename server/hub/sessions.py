@@ -12,6 +12,7 @@ from collections import OrderedDict
 from dataclasses import dataclass, field
 
 from fillsim.schemas import wire
+from fillsim.server.hub.errors import StudentBusy
 
 
 @dataclass
@@ -27,6 +28,7 @@ class LiveSession:
     force_cond: threading.Condition = field(default_factory=threading.Condition)
     force_subscriber: object | None = None
     scene: dict = field(default_factory=dict)  # the worker's facts: bounds, tool start, ...
+    started: bool = False  # the worker accepted it (scene is set)
 
     def next_seq(self) -> int:
         self.pose_seq = (self.pose_seq + 1) & 0xFFFFFFFF
@@ -44,11 +46,39 @@ class SessionRegistry:
         self._lock = threading.Lock()
         self._live: dict[str, LiveSession] = {}
         self._finished: OrderedDict[str, tuple[float, LiveSession]] = OrderedDict()
+        self._starting: set[int] = set()  # students whose session is being placed
         self.late_record_s = late_record_s
 
     def add(self, live: LiveSession) -> None:
         with self._lock:
             self._live[live.session_id] = live
+
+    def of_student(self, student_id: int) -> LiveSession | None:
+        with self._lock:
+            return self._of_student(student_id)
+
+    def _of_student(self, student_id: int) -> LiveSession | None:
+        return next((s for s in self._live.values() if s.student_id == student_id), None)
+
+    def claim_student(self, student_id: int) -> None:
+        """Reserve the student's one live slot while their session is placed; StudentBusy
+        when they hold it already. release_student() afterwards, placed or not: once
+        added, the live session itself holds the slot until it is popped."""
+        with self._lock:
+            live = self._of_student(student_id)
+            if live is not None:
+                raise StudentBusy(
+                    f"the student already has a live session {live.session_id} "
+                    f"({live.exercise}): re-attach to it, or end it first "
+                    f"(POST /api/sessions/{live.session_id}/end)", live)
+            if student_id in self._starting:
+                raise StudentBusy("a session is being started for the student; try again "
+                                  "in a moment")
+            self._starting.add(student_id)
+
+    def release_student(self, student_id: int) -> None:
+        with self._lock:
+            self._starting.discard(student_id)
 
     def get(self, session_id: str) -> LiveSession | None:
         with self._lock:

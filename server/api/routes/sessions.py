@@ -37,7 +37,7 @@ from fillsim.server.api.deps import (
     SettingsDep,
     check_sees_student,
 )
-from fillsim.server.hub import LiveSession
+from fillsim.server.hub import LiveSession, StudentBusy
 from fillsim.server.settings import Settings
 from fillsim.server.store import attempts as attempt_queries
 from fillsim.server.store import exercises as exercise_queries
@@ -89,9 +89,29 @@ def _connection(live: LiveSession, attempt_id: int, settings: Settings,
     )
 
 
-@router.post("", response_model=SessionStarted, status_code=201, responses=LIVE_ERRORS)
+START_RESPONSES = {
+    **LIVE_ERRORS,
+    200: {"model": SessionStarted,
+          "description": "The student's own live session of this exercise, re-attached"},
+    409: {"model": ErrorBody, "description": "The student already has a live session (of "
+          "another exercise, or started for them by someone else); its id is in the detail "
+          "and in the Location header"},
+}
+
+
+@router.post("", response_model=SessionStarted, status_code=201, responses=START_RESPONSES)
 def start_session(body: SessionStart, conn: SessionDep, user: CurrentUser, hub: HubDep,
-                  settings: SettingsDep, request: Request) -> SessionStarted:
+                  settings: SettingsDep, request: Request,
+                  response: Response) -> SessionStarted:
+    """Start a live attempt: for oneself, or (tutor, admin) for a student they see.
+
+    A student holds at most one live session (running or paused), so one account cannot
+    take a lab's simulation slots. When the student asks again for the exercise their
+    live session runs, they get that session back (200, same token: a page reload or the
+    haptic client joining the page's attempt). Any other start while it lives is a 409
+    naming it (detail and `Location`); ending it (`POST /api/sessions/{id}/end`) frees
+    the student. Tutor and admin accounts starting sessions for themselves are not limited.
+    """
     student = user
     if body.student_id is not None and body.student_id != user.id:
         if user.role == Role.STUDENT:
@@ -104,7 +124,17 @@ def start_session(body: SessionStart, conn: SessionDep, user: CurrentUser, hub: 
     if exercise is None or not exercise.available:
         raise HTTPException(status.HTTP_404_NOT_FOUND, "no such exercise")
     conn.commit()  # the hub writes the attempt on its own connection
-    live, _ = hub.start_session(student.id, student.username, exercise.id, exercise.name)
+    try:
+        live, _ = hub.start_session(student.id, student.username, exercise.id, exercise.name,
+                                    one_per_student=student.role == Role.STUDENT)
+    except StudentBusy as busy:
+        existing = busy.live
+        if (existing is not None and existing.started and student.id == user.id
+                and existing.exercise == exercise.name):
+            response.status_code = status.HTTP_200_OK
+            return _connection(existing, existing.attempt_id, settings, request)
+        headers = {"Location": f"/api/sessions/{existing.session_id}"} if existing else None
+        raise HTTPException(status.HTTP_409_CONFLICT, busy.detail, headers=headers) from None
     return _connection(live, live.attempt_id, settings, request)
 
 

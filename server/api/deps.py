@@ -14,10 +14,11 @@ from fastapi import Depends, HTTPException, Path, Request, status
 from fastapi.exceptions import RequestValidationError
 from fastapi.security import OAuth2PasswordBearer
 from fillsim.schemas.api import Role
-from fillsim.server.api.security import decode_access_token
+from fillsim.server.api.security import AccessClaims, decode_access_token
 from fillsim.server.hub import Hub
 from fillsim.server.settings import Settings
 from fillsim.server.store import Store
+from fillsim.server.store import tokens as token_queries
 from fillsim.server.store import users as user_queries
 
 oauth2_scheme = OAuth2PasswordBearer(tokenUrl="/api/auth/token")
@@ -68,14 +69,26 @@ _UNAUTHORIZED = HTTPException(
 )
 
 
+def authenticate(conn: sa.Connection, token: str,
+                 settings: Settings) -> tuple[sa.Row, AccessClaims] | None:
+    """The user of a valid token and its claims, or None: badly signed or expired, of an
+    unknown or inactive user, issued before the user's last password change (version),
+    or logged out (jti on the denylist). Every HTTP request and WebSocket comes here; it
+    costs two primary-key lookups."""
+    claims = decode_access_token(token, settings.secret_key)
+    if claims is None or not 1 <= claims.user_id <= 2**62:
+        return None
+    user = user_queries.by_id(conn, claims.user_id)
+    if user is None or not user.is_active or claims.version != user.token_version:
+        return None
+    if token_queries.is_revoked(conn, claims.jti):
+        return None
+    return user, claims
+
+
 def user_from_token(conn: sa.Connection, token: str, settings: Settings) -> sa.Row | None:
-    user_id = decode_access_token(token, settings.secret_key)
-    if user_id is None or not 1 <= user_id <= 2**62:
-        return None
-    user = user_queries.by_id(conn, user_id)
-    if user is None or not user.is_active:
-        return None
-    return user
+    found = authenticate(conn, token, settings)
+    return found[0] if found else None
 
 
 def get_current_user(conn: SessionDep, token: TokenDep, settings: SettingsDep) -> sa.Row:
@@ -85,6 +98,15 @@ def get_current_user(conn: SessionDep, token: TokenDep, settings: SettingsDep) -
     return user
 
 
+def get_current_claims(conn: SessionDep, token: TokenDep,
+                       settings: SettingsDep) -> AccessClaims:
+    found = authenticate(conn, token, settings)
+    if found is None:
+        raise _UNAUTHORIZED
+    return found[1]
+
+
+CurrentClaims = Annotated[AccessClaims, Depends(get_current_claims)]
 CurrentUser = Annotated[sa.Row, Depends(get_current_user)]
 
 

@@ -30,7 +30,21 @@ users = sa.Table(
     sa.Column("password_hash", sa.String(255), nullable=False),  # Argon2 (pwdlib)
     sa.Column("is_active", sa.Boolean, nullable=False, server_default=sa.true()),
     sa.Column("created_at", sa.Float, nullable=False),
+    # Bumped by a password change: access tokens carry the version they were issued at,
+    # and one of an older version is refused.
+    sa.Column("token_version", sa.Integer, nullable=False, server_default="0"),
     sa.CheckConstraint("role IN ('student', 'tutor', 'admin')", name="role"),
+)
+
+# Access tokens given up before their expiry (logout), by their jti claim; a row can go
+# once expires_at has passed, as the token is refused for its age from then on.
+revoked_tokens = sa.Table(
+    "revoked_tokens",
+    metadata,
+    sa.Column("jti", sa.String(64), primary_key=True),
+    sa.Column("user_id", sa.ForeignKey("users.id", ondelete="CASCADE"), nullable=False),
+    sa.Column("expires_at", sa.Float, nullable=False),
+    sa.Index("ix_revoked_tokens_expires_at", "expires_at"),
 )
 
 cohorts = sa.Table(

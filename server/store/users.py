@@ -29,7 +29,9 @@ def by_id(conn: sa.Connection, user_id: int) -> sa.Row | None:
 
 
 def set_password(conn: sa.Connection, user_id: int, password_hash: str) -> None:
-    conn.execute(users.update().where(users.c.id == user_id).values(password_hash=password_hash))
+    """A new password; every access token issued before it is refused from now on."""
+    conn.execute(users.update().where(users.c.id == user_id).values(
+        password_hash=password_hash, token_version=users.c.token_version + 1))
 
 
 def count_admins(conn: sa.Connection) -> int:

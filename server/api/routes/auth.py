@@ -1,4 +1,5 @@
-"""OAuth2 password flow: POST /api/auth/token returns a JWT."""
+"""OAuth2 password flow: POST /api/auth/token returns a JWT; POST /api/auth/logout
+revokes the one it is called with."""
 
 from __future__ import annotations
 
@@ -8,8 +9,9 @@ from typing import Annotated
 from fastapi import APIRouter, Depends, HTTPException, status
 from fastapi.security import OAuth2PasswordRequestForm
 from fillsim.schemas.api import ErrorBody, Token
-from fillsim.server.api.deps import SessionDep, SettingsDep
+from fillsim.server.api.deps import CurrentClaims, SessionDep, SettingsDep
 from fillsim.server.api.security import create_access_token, verify_password
+from fillsim.server.store import tokens as token_queries
 from fillsim.server.store import users as user_queries
 
 log = logging.getLogger(__name__)
@@ -30,5 +32,13 @@ def login_access_token(
             headers={"WWW-Authenticate": "Bearer"},
         )
     token, expires_in = create_access_token(user.id, user.role, settings.secret_key,
-                                            settings.access_token_minutes)
+                                            settings.access_token_minutes, user.token_version)
     return Token(access_token=token, expires_in=expires_in, role=user.role, user_id=user.id)
+
+
+@router.post("/logout", status_code=204, responses={401: {"model": ErrorBody}})
+def logout(conn: SessionDep, claims: CurrentClaims) -> None:
+    """Revoke the bearer token of this request: from now on it is refused (401) on every
+    route and WebSocket. Other tokens of the user stay valid (a password change ends them
+    all)."""
+    token_queries.revoke(conn, claims.jti, claims.user_id, float(claims.expires_at))

@@ -8,7 +8,9 @@ browser would otherwise see seconds-old states from its receive queue.
 `/api/sessions/{sid}/drive?token=<jwt>` takes JSON PoseInput messages from the
 session's own student and answers each with a JSON PoseAccepted (latest force).
 Refusals close the socket with 4401 (no valid token), 4403 (not yours), 4404 (no such
-session), 4409 (not live) or 4503 (worker unavailable).
+session), 4409 (not live) or 4503 (worker unavailable). An open socket checks its token
+again every TOKEN_RECHECK_S, with the same validation as every HTTP request, and closes
+with 4401 once it expired or was revoked (logout, password change).
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ MIN_RATE_HZ = 0.2
 # A viewer whose receipts stopped (a lost one, a stuck page) still gets the latest state
 # this often, as a slow thumbnail, instead of a frozen view.
 RECEIPT_WAIT_S = 2.0
+TOKEN_RECHECK_S = 30.0  # a logged-out viewer is cut off within this
 
 
 def _authorise(websocket: WebSocket, session_id: str, token: str, own_only: bool):
@@ -67,6 +70,26 @@ def _authorise(websocket: WebSocket, session_id: str, token: str, own_only: bool
             return 0, "", row, user
         finally:
             conn.info.pop("read_only", None)
+
+
+def _token_valid(websocket: WebSocket, token: str) -> bool:
+    state = websocket.app.state
+    with state.store.engine.connect() as conn:
+        conn.info["read_only"] = True
+        try:
+            return user_from_token(conn, token, state.settings) is not None
+        finally:
+            conn.info.pop("read_only", None)
+
+
+async def watch_token(websocket: WebSocket, token: str) -> None:
+    """Close the socket with 4401 once its token is no longer valid."""
+    while True:
+        await asyncio.sleep(TOKEN_RECHECK_S)
+        if not await asyncio.to_thread(_token_valid, websocket, token):
+            with contextlib.suppress(RuntimeError, WebSocketDisconnect):
+                await websocket.close(4401, "token expired or revoked")
+            return
 
 
 @dataclass
@@ -131,6 +154,7 @@ async def session_frames(
     cursor = ViewerCursor()
     receipts = Receipts()
     receiver = asyncio.create_task(read_receipts(websocket, receipts, changed))
+    watcher = asyncio.create_task(watch_token(websocket, token))
     view.watch(loop, changed)
     last_sent = time.monotonic()
     timeout: float | None = None
@@ -138,9 +162,9 @@ async def session_frames(
         await websocket.send_bytes(static)
         while True:
             waiter = asyncio.create_task(changed.wait())
-            done, _ = await asyncio.wait({waiter, receiver}, timeout=timeout,
+            done, _ = await asyncio.wait({waiter, receiver, watcher}, timeout=timeout,
                                          return_when=asyncio.FIRST_COMPLETED)
-            if receiver in done:
+            if receiver in done or watcher in done:
                 waiter.cancel()
                 return
             if waiter in done:
@@ -169,9 +193,10 @@ async def session_frames(
         return
     finally:
         view.unwatch(loop, changed)
-        receiver.cancel()
-        with contextlib.suppress(asyncio.CancelledError, Exception):
-            await receiver
+        for task in (receiver, watcher):
+            task.cancel()
+            with contextlib.suppress(asyncio.CancelledError, Exception):
+                await task
 
 
 @router.websocket("/sessions/{session_id}/drive")
@@ -185,6 +210,7 @@ async def session_drive(
     if code:
         await websocket.close(code, reason)
         return
+    watcher = asyncio.create_task(watch_token(websocket, token))
     try:
         while True:
             text = await websocket.receive_text()
@@ -208,3 +234,7 @@ async def session_drive(
             await websocket.send_text(reply.model_dump_json())
     except (WebSocketDisconnect, RuntimeError):
         return
+    finally:
+        watcher.cancel()
+        with contextlib.suppress(asyncio.CancelledError, Exception):
+            await watcher

@@ -70,6 +70,8 @@ def read_user_me(user: CurrentUser) -> sa.Row:
 
 @router.put("/me/password", status_code=204, responses={**ERRORS, 400: {"model": ErrorBody}})
 def change_password(body: PasswordChange, conn: SessionDep, user: CurrentUser) -> None:
+    """Set a new password. Every token issued before it, this request's included, is
+    refused from now on (401): log in again with the new password."""
     if not verify_password(body.current_password, user.password_hash):
         raise HTTPException(status.HTTP_400_BAD_REQUEST, "the current password is wrong")
     user_queries.set_password(conn, user.id, hash_password(body.new_password))

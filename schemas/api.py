@@ -10,7 +10,7 @@ import enum
 import math
 from typing import Annotated, Any
 
-from fillsim.schemas.control import SessionStatus, WorkerCapacity
+from fillsim.schemas.control import Direction, Position, SessionStatus, WorkerCapacity
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
@@ -187,8 +187,11 @@ class DispenseRequest(_Request):
 
 
 class CureRequest(_Request):
-    light_position: Vec3
-    light_direction: Vec3  # any length but zero; the hub normalises it
+    """Cure with the light at light_position (m, each coordinate within +-10), pointing
+    along light_direction (each component within +-1000)."""
+
+    light_position: Position
+    light_direction: Direction  # any length but zero; the hub normalises it
 
     @model_validator(mode="after")
     def _direction_not_zero(self) -> CureRequest:
@@ -236,11 +239,7 @@ class SeekRequest(_Request):
 class PoseInput(_Request):
     """A tool pose from the browser (mouse/keyboard drive), m and xyzw."""
 
-    position: tuple[
-        Annotated[float, Field(allow_inf_nan=False, ge=-10, le=10)],
-        Annotated[float, Field(allow_inf_nan=False, ge=-10, le=10)],
-        Annotated[float, Field(allow_inf_nan=False, ge=-10, le=10)],
-    ]
+    position: Position  # each coordinate within +-10 m
     quaternion: Quat = (0.0, 0.0, 0.0, 1.0)  # near unit length; the hub normalises it
     buttons: int = Field(default=0, ge=0, le=2**32 - 1)
 

@@ -7,9 +7,22 @@ requests, replies, statistics and events; the REST bodies live in api.py.
 from __future__ import annotations
 
 import enum
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+# Bounds of every number a request carries into the physics, so an absurd value is a clear
+# validation error at the edge instead of an overflow in a float32 cast or a kernel.
+WORKSPACE_M = 10.0  # |coordinate| of a position, m: far beyond any scene, exact in float32
+DIRECTION_MAX = 1e3  # |component| of a direction (any length, normalised by the receiver)
+MAX_REPLAY_TIME_S = 1e6  # s of replay time (about 11 days)
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+Coordinate = Annotated[float, Field(allow_inf_nan=False, ge=-WORKSPACE_M, le=WORKSPACE_M)]
+DirectionComponent = Annotated[float, Field(allow_inf_nan=False, ge=-DIRECTION_MAX,
+                                            le=DIRECTION_MAX)]
+Position = tuple[Coordinate, Coordinate, Coordinate]  # m, world frame
+Direction = tuple[DirectionComponent, DirectionComponent, DirectionComponent]
+ReplayTime = Annotated[float, Field(allow_inf_nan=False, ge=0.0, le=MAX_REPLAY_TIME_S)]
 
 
 class _Model(BaseModel):
@@ -42,11 +55,11 @@ MAX_REPLAY_EVENTS = 10_000
 class ReplayEvent(_Model):
     """A material event of a recorded attempt, at its time on the replay's clock."""
 
-    t: float = Field(ge=0.0)  # s of simulated time (monotonic over resets, see ReplaySpec)
+    t: ReplayTime  # s of simulated time (monotonic over resets, see ReplaySpec)
     kind: Literal["dispense", "cure", "reset"]
     volume_m3: float | None = Field(default=None, gt=0.0, lt=1e-6)  # dispense; None: default
-    light_position: tuple[float, float, float] | None = None  # cure
-    light_direction: tuple[float, float, float] | None = None  # cure
+    light_position: Position | None = None  # cure
+    light_direction: Direction | None = None  # cure
 
 
 class ReplaySpec(_Model):
@@ -59,12 +72,13 @@ class ReplaySpec(_Model):
     """
 
     source_session_id: str | None = None  # the recorded attempt's session
-    t: list[float] = Field(max_length=MAX_REPLAY_SAMPLES)
-    positions: list[tuple[float, float, float]] = Field(max_length=MAX_REPLAY_SAMPLES)
-    quaternions: list[tuple[float, float, float, float]] = Field(max_length=MAX_REPLAY_SAMPLES)
+    t: list[ReplayTime] = Field(max_length=MAX_REPLAY_SAMPLES)
+    positions: list[Position] = Field(max_length=MAX_REPLAY_SAMPLES)
+    quaternions: list[tuple[Finite, Finite, Finite, Finite]] = Field(
+        max_length=MAX_REPLAY_SAMPLES)
     events: list[ReplayEvent] = Field(default_factory=list, max_length=MAX_REPLAY_EVENTS)
     # Start by fast-forwarding (no frames) to this replay time; paused there if start_paused.
-    start_at: float = Field(default=0.0, ge=0.0)
+    start_at: ReplayTime = 0.0
     start_paused: bool = False
 
     @model_validator(mode="after")
@@ -94,11 +108,11 @@ class SessionCommand(_Model):
     session_id: str
     action: Literal["pause", "resume", "reset", "end", "dispense", "cure", "seek"]
     volume_m3: float | None = Field(default=None, gt=0.0, lt=1e-6)
-    light_position: tuple[float, float, float] | None = None
-    light_direction: tuple[float, float, float] | None = None
+    light_position: Position | None = None
+    light_direction: Direction | None = None
     # seek (replay sessions only): replay time to go to; restarts from 0 when it is earlier
     # than now and fast-forwards without frames; a paused replay stays paused there.
-    time_s: float | None = Field(default=None, ge=0.0)
+    time_s: ReplayTime | None = None
 
 
 class Reply(_Model):

@@ -13,7 +13,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
-from fillsim.schemas.control import ReplayEvent, ReplaySpec
+from fillsim.schemas.control import DIRECTION_MAX, WORKSPACE_M, ReplayEvent, ReplaySpec
 
 KEEP_S = 3600.0  # a replay is forgotten this long after it was started
 MAX_REPLAYS = 64  # per hub; the oldest are forgotten first
@@ -32,12 +32,23 @@ class ReplaySession:
     started: float = field(default_factory=time.monotonic)
 
 
-def _vec(value: Any, n: int) -> tuple[float, ...] | None:
+def _vec(value: Any, n: int, limit: float = math.inf) -> tuple[float, ...] | None:
     try:
         out = tuple(float(x) for x in value)
     except (TypeError, ValueError):
         return None
-    return out if len(out) == n and all(math.isfinite(x) for x in out) else None
+    ok = len(out) == n and all(math.isfinite(x) and abs(x) <= limit for x in out)
+    return out if ok else None
+
+
+def _recorded_light(data: dict) -> tuple[tuple | None, tuple | None] | None:
+    """The light pose of a recorded cure; None when it lies outside what a cure accepts
+    (recorded before the API bounded it: such a cure lit nothing, so it is not replayed)."""
+    pos, direction = data.get("light_position"), data.get("light_direction")
+    light = (_vec(pos, 3, WORKSPACE_M), _vec(direction, 3, DIRECTION_MAX))
+    if (pos is not None and light[0] is None) or (direction is not None and light[1] is None):
+        return None
+    return light
 
 
 def recorded_scale(events: list[dict]) -> float | None:
@@ -70,10 +81,9 @@ def build_spec(source_session_id: str, samples: list[dict], events: list[dict], 
             ok = isinstance(vol, int | float) and 0.0 < float(vol) < 1e-6
             out_events.append(ReplayEvent(t=t, kind="dispense",
                                           volume_m3=float(vol) if ok else None))
-        elif kind == "cure":
-            out_events.append(ReplayEvent(t=t, kind="cure",
-                                          light_position=_vec(data.get("light_position"), 3),
-                                          light_direction=_vec(data.get("light_direction"), 3)))
+        elif kind == "cure" and (light := _recorded_light(data)) is not None:
+            out_events.append(ReplayEvent(t=t, kind="cure", light_position=light[0],
+                                          light_direction=light[1]))
     ts, pos, quat = [], [], []
     segment, prev = 0, -math.inf
     for s in samples:

@@ -1,6 +1,10 @@
 """Prometheus metrics of the hub, read from its live state at scrape time.
 
 One registry per app (no process-global state), so tests may build many apps.
+/api/metrics needs no login (Prometheus scrapes it; the proxy keeps it on the lab
+network), so nothing here names a session or a student: per-session figures are folded
+into their worker (missed ticks summed, step times the worst session's). That also keeps
+one series per worker instead of a new one for every attempt.
 """
 
 from __future__ import annotations
@@ -29,18 +33,23 @@ class HubCollector(Collector):
         load = GaugeMetricFamily("fillsim_worker_load", "fraction of the tick budget used",
                                  labels=["worker"])
         missed = GaugeMetricFamily("fillsim_session_missed_ticks",
-                                   "deadlines a live session missed", labels=["session"])
-        step = GaugeMetricFamily("fillsim_session_step_time_us", "physics step time",
-                                 labels=["session", "quantile"])
+                                   "deadlines the live sessions of a worker missed (sum)",
+                                   labels=["worker"])
+        step = GaugeMetricFamily("fillsim_session_step_time_us",
+                                 "physics step time, the worst live session of a worker",
+                                 labels=["worker", "quantile"])
         refused_poses: Counter[str] = Counter()
         for entry in entries:
             if entry.capacity is not None:
                 tick.add_metric([entry.worker_id], entry.capacity.tick_hz)
                 load.add_metric([entry.worker_id], entry.capacity.load)
+            if entry.stats:
+                missed.add_metric([entry.worker_id], sum(s.missed_ticks for s in entry.stats))
+                step.add_metric([entry.worker_id, "0.5"],
+                                max(s.step_time_p50_us for s in entry.stats))
+                step.add_metric([entry.worker_id, "0.99"],
+                                max(s.step_time_p99_us for s in entry.stats))
             for s in entry.stats:
-                missed.add_metric([s.session_id], s.missed_ticks)
-                step.add_metric([s.session_id, "0.5"], s.step_time_p50_us)
-                step.add_metric([s.session_id, "0.99"], s.step_time_p99_us)
                 refused_poses.update(s.poses_refused)
         yield from (tick, load, missed, step)
         poses = GaugeMetricFamily("fillsim_session_poses_refused",

@@ -41,6 +41,9 @@ def test_no_server_errors(fuzz_hub, tmp_path):
         "--seed", "1", "--workers", "1", "--no-shrink", "--request-timeout", "30",
         "--suppress-health-check", "all", "--no-color",
         "-H", f"Authorization: Bearer {fuzz_hub.tokens['admin']}",
+        # logout would revoke this token and leave every later operation a 401
+        # (tests/api/test_token_revocation.py covers it)
+        "--exclude-operation-id", "logout",
     ]
     env = dict(os.environ, SCHEMATHESIS_HOOKS="")
     result = subprocess.run(cmd, capture_output=True, text=True, timeout=400, env=env,

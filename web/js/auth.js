@@ -31,8 +31,18 @@ export function loadAuth() {
   return auth && auth.expiresAt > Date.now() ? auth : null;
 }
 
-export function logout() {
+/** Log out: the hub revokes this token (so a copy of it is useless from now on), then
+ *  the tab forgets it. A hub that cannot be reached still gets the tab logged out. */
+export async function logout() {
+  const auth = storedAuth();
   sessionStorage.removeItem(KEY);
+  if (auth) {
+    try {
+      await fetch("/api/auth/logout", {
+        method: "POST", headers: { Authorization: `Bearer ${auth.token}` }, keepalive: true,
+      });
+    } catch { /* offline: the token still runs out by itself */ }
+  }
   location.href = "/index.html";
 }
 

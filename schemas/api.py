@@ -11,6 +11,7 @@ import math
 from typing import Annotated, Any
 
 from fillsim.schemas.control import SessionStatus, WorkerCapacity
+from fillsim.schemas.scores import Band
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
@@ -332,7 +333,10 @@ class StudentProgress(_Reply):
 
 
 class ScoreDistribution(_Reply):
-    name: str
+    """The values of one graded score (a Scores item) over a cohort's scored attempts."""
+
+    name: str  # the item's name, e.g. fill_fraction
+    unit: str  # the item's unit as Scores has it: "1" (a fraction), "count", or SI
     count: int
     mean: float
     min: float
@@ -344,13 +348,15 @@ class ScoreDistribution(_Reply):
 
 
 class StudentSummary(_Reply):
+    """One student of a cohort report. An attempt's overall result is its Scores' band
+    (the worst graded item): there is no numeric overall score to average."""
+
     student: UserPublic
     attempts: int
     finished: int
-    last_band: str | None  # pass/repair/fail of the latest scored attempt
+    last_band: Band | None  # band of the latest scored attempt
+    common_band: Band | None  # most frequent band of the scored attempts (a tie: the worse)
     bands: dict[str, int]  # scored attempts per band
-    last_overall: float | None
-    mean_overall: float | None
 
 
 class CohortReport(_Reply):

@@ -12,8 +12,11 @@ from fillsim.server.store.tables import attempts, exercises, score_values, score
 LIVE_STATUSES = ("running", "paused")
 FINAL_STATUSES = ("ended", "idle_ended", "interrupted", "failed")
 
-# Column of `scores` <- the first key of the Scores JSON that is present (the exercise
-# layer owns the names; these cover the ones the contract uses).
+# Column of `scores` <- the first key of the Scores JSON that is present as a number (the
+# exercise layer owns the names; these cover the ones the contract uses). The contract's
+# `overall` is a pass/repair/fail band, not a number: it goes to scores.band (band_of),
+# and scores.overall stays NULL for it, set only by plain-number scores that carry a
+# numeric total. Reports go by the band; nothing reads scores.overall as a grade.
 MAIN_SCORE_KEYS: dict[str, tuple[str, ...]] = {
     "overall": ("overall", "total", "score"),
     "fill": ("fill_fraction", "fill"),

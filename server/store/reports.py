@@ -1,15 +1,18 @@
-"""Read queries behind the progress reports: attempts over time, series, distributions."""
+"""Read queries behind the progress reports: attempts over time, series, distributions
+of the graded scores, outcomes (bands) per student."""
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass, field
+
 import sqlalchemy as sa
-from fillsim.server.store.attempts import select_with_names
+from fillsim.server.store.attempts import BANDS, band_of, select_with_names
 from fillsim.server.store.tables import (
     attempts,
     cohort_members,
     events,
     samples,
-    score_values,
     scores,
     users,
 )
@@ -56,33 +59,69 @@ def cohort_students(conn: sa.Connection, cohort_id: int) -> list[sa.Row]:
     ))
 
 
-def cohort_score_values(conn: sa.Connection, cohort_id: int) -> dict[str, list[float]]:
-    """Every numeric score of the cohort's students' attempts, by score name."""
+def _cohort_attempts(cohort_id: int) -> sa.ColumnElement[bool]:
     students = sa.select(cohort_members.c.user_id).where(cohort_members.c.cohort_id == cohort_id)
+    return attempts.c.student_id.in_(students)
+
+
+@dataclass
+class ItemValues:
+    unit: str  # as the Scores item has it ("1", "count", SI); the latest attempt's
+    values: list[float] = field(default_factory=list)
+
+
+def cohort_item_values(conn: sa.Connection, cohort_id: int) -> dict[str, ItemValues]:
+    """The graded scores (the `items` of each Scores JSON: name, value, unit) of the
+    cohort's students' scored attempts, by item name in the order the items first come
+    (the exercise layer's order); values sorted. The rest of a Scores (constants such as
+    time_limit_s, raw SI volumes, copies of items) is not a graded score and is left out."""
     rows = conn.execute(
-        sa.select(score_values.c.name, score_values.c.value)
-        .join(attempts, attempts.c.id == score_values.c.attempt_id)
-        .where(attempts.c.student_id.in_(students))
-        .order_by(score_values.c.name, score_values.c.value)
+        sa.select(scores.c.data)
+        .join(attempts, attempts.c.id == scores.c.attempt_id)
+        .where(_cohort_attempts(cohort_id))
+        .order_by(attempts.c.started_at, attempts.c.id)
     )
-    out: dict[str, list[float]] = {}
-    for name, value in rows:
-        out.setdefault(name, []).append(float(value))
+    out: dict[str, ItemValues] = {}
+    for (data,) in rows:
+        items = data.get("items") if isinstance(data, dict) else None
+        for item in items if isinstance(items, list) else []:
+            if not isinstance(item, dict) or not isinstance(item.get("name"), str):
+                continue
+            value = item.get("value")
+            if isinstance(value, bool) or not isinstance(value, int | float) \
+                    or not math.isfinite(value):
+                continue
+            entry = out.setdefault(item["name"], ItemValues(unit=""))
+            if isinstance(item.get("unit"), str):
+                entry.unit = item["unit"]
+            entry.values.append(float(value))
+    for entry in out.values():
+        entry.values.sort()
     return out
 
 
-def outcomes_by_student(conn: sa.Connection, cohort_id: int) -> dict[int, list[sa.Row]]:
-    """Per student, oldest first: (status, overall, band) of each attempt."""
-    students = sa.select(cohort_members.c.user_id).where(cohort_members.c.cohort_id == cohort_id)
+@dataclass(frozen=True)
+class Outcome:
+    status: str
+    band: str | None  # pass/repair/fail, None when not scored
+
+
+def outcomes_by_student(conn: sa.Connection, cohort_id: int) -> dict[int, list[Outcome]]:
+    """Per student, oldest first: the status and overall band of each attempt. The band
+    is scores.band, or for attempts scored before that column (migration 0002) read
+    from their stored Scores JSON."""
     rows = conn.execute(
-        sa.select(attempts.c.student_id, attempts.c.status, scores.c.overall, scores.c.band)
+        sa.select(attempts.c.student_id, attempts.c.status, scores.c.band, scores.c.data)
         .outerjoin(scores, scores.c.attempt_id == attempts.c.id)
-        .where(attempts.c.student_id.in_(students))
-        .order_by(attempts.c.started_at)
+        .where(_cohort_attempts(cohort_id))
+        .order_by(attempts.c.started_at, attempts.c.id)
     )
-    out: dict[int, list[sa.Row]] = {}
+    out: dict[int, list[Outcome]] = {}
     for row in rows:
-        out.setdefault(row.student_id, []).append(row)
+        band = row.band if row.band in BANDS else None
+        if band is None and isinstance(row.data, dict):
+            band = band_of(row.data)
+        out.setdefault(row.student_id, []).append(Outcome(row.status, band))
     return out
 
 

@@ -250,11 +250,12 @@ def test_end_records_scores_and_series(hub, attempt):
     with hub.client("tutor") as c:
         report = c.get(f"/api/reports/cohorts/{hub.ids['cohort-A']}").json()
         dist = {d["name"]: d for d in report["scores"]}
+        assert set(dist) == {"fill_fraction", "void_fraction"}  # the graded items only
         assert dist["fill_fraction"]["count"] == 1
-        assert dist["items.void_fraction"]["max"] == 0.02
-        assert dist["condensation.peak_force_n"]["max"] >= 1.0
+        assert dist["void_fraction"]["max"] == 0.02
         alice = next(s for s in report["students"] if s["student"]["username"] == "alice")
         assert alice["last_band"] == "repair" and alice["bands"] == {"repair": 1}
+        assert alice["common_band"] == "repair"
         assert report["students"][0]["student"]["username"] == "alice"  # needs attention
         assert "alice" in c.get(f"/api/reports/cohorts/{hub.ids['cohort-A']}/csv").text
     db = sqlite3.connect(hub.settings.db_path)

@@ -594,18 +594,23 @@ def create_app(bench_particles: int | None = None) -> FastAPI:
             if v["role"] != "student":
                 continue
             mine = [s for s in finished if s.student_id == v["id"]]
-            overall = [100 * s.scores["fill_fraction"] for s in mine if s.scores]
+            bands = [s.scores["overall"] for s in mine if s.scores]
+            counts = {b: bands.count(b) for b in dict.fromkeys(bands)}
+            rank = {"fail": 0, "repair": 1, "pass": 2}
             students.append(
                 {
                     "student": public(name),
                     "attempts": len(mine),
                     "finished": len(mine),
-                    "last_overall": overall[-1] if overall else None,
-                    "mean_overall": sum(overall) / len(overall) if overall else None,
+                    "last_band": bands[-1] if bands else None,
+                    "common_band": max(counts, key=lambda b: (counts[b], -rank[b]))
+                    if counts else None,
+                    "bands": counts,
                 }
             )
         dists = []
-        for key in ("fill", "voids", "overfill", "peak_force"):
+        for key, unit in (("fill", "1"), ("voids", "m^3"), ("overfill", "m^3"),
+                          ("peak_force", "N")):
             vals = sorted(
                 next(i["value"] for i in s.scores["items"] if i["name"] == key)
                 for s in finished
@@ -616,6 +621,7 @@ def create_app(bench_particles: int | None = None) -> FastAPI:
                 dists.append(
                     {
                         "name": key,
+                        "unit": unit,
                         "count": len(vals),
                         "mean": float(np.mean(vals)),
                         "min": vals[0],

@@ -1,23 +1,24 @@
 // report.js: the progress report page: one student's attempts (table, score trends with
 // bands, force over time and 3D replay of a chosen attempt with an optional ghost), the
-// cohort view for tutors (who needs attention, score distributions), CSV and print.
+// cohort view for tutors (who needs attention by pass/repair/fail band, distributions of
+// the graded scores), CSV and print. A report the user may not see says so plainly.
 
 import { requireLogin } from "./auth.js";
 import { call, resolve } from "./api.js";
-import { trendChart, forceChart, histogramChart, bandsFor } from "./charts.js";
+import { trendChart, trendRange, forceChart, histogramChart, bandsFor } from "./charts.js";
 import { scoreItems, overallBand, display, formatItem, bandClass } from "./scores.js";
 import { toCsv, download, downloadFromHub } from "./csv.js";
 import { Replay } from "./replay.js";
 import { Resim } from "./resim.js";
 import { forceRange } from "./clinical.js";
 import { hasWebGL2, requireWebGL } from "./webgl.js";
-import { $, initTopbar, fmtDate, fmt } from "./page.js";
+import { $, initTopbar, fmtDate } from "./page.js";
 
 const FINAL = new Set(["ended", "idle_ended", "interrupted", "failed"]);
 // events drawn on the force plot (excessive force shows in the plot's red band already)
 const MARKED_EVENTS = new Set(["dispense", "cure", "reset", "paused", "resumed", "disconnect"]);
 const charts = [];
-const state = { attempts: [], exercises: [], replay: null, series: new Map(), selected: null };
+const state = { attempts: [], exercises: [], replay: null, series: new Map(), selected: null, charts };
 
 const auth = requireLogin();
 if (auth) main().catch((err) => { console.error(err); $("#report-status").textContent = err.message; });
@@ -44,10 +45,31 @@ async function main() {
   if (studentId) await showStudent(studentId, params.get("session"));
 }
 
+/** The student's report is not this user's to see (403) or not there (404): say so where
+ * the report would be, and leave nothing to export or print of it. */
+function refuseStudent(err) {
+  const own = auth.role === "student";
+  const text = err.status === 404 ? "There is no such student."
+    : own ? "You can only see your own reports."
+      : "This student is not in one of your cohorts, so you cannot see their reports.";
+  $("#denied-text").textContent = text;
+  $("#denied-own").hidden = !own;
+  $("#report-denied").hidden = false;
+  for (const id of ["#student-section", "#trends-section", "#attempt-section"]) $(id).hidden = true;
+  for (const id of ["#export-student", "#export-series"]) { $(id).disabled = true; $(id).hidden = true; }
+  // a student has nothing else on the page; a tutor may still print the cohort below
+  if (own) { $("#print").disabled = true; $("#print").hidden = true; $("#pickers").hidden = true; }
+  $("#print-heading").textContent = "";
+}
+
 // ------------------------------------------------------------------ student
 
 async function showStudent(studentId, sessionId) {
-  const progress = await call("studentProgress", { params: { student_id: studentId } });
+  let progress;
+  try { progress = await call("studentProgress", { params: { student_id: studentId } }); } catch (err) {
+    if (err.status === 403 || err.status === 404) { refuseStudent(err); return; }
+    throw err;
+  }
   const name = progress.student.full_name || progress.student.username;
   $("#student-name").textContent = `Attempts of ${name}`;
   $("#print-heading").textContent = `FillSim progress report: ${name}, printed ${new Date().toLocaleString()}`;
@@ -56,6 +78,7 @@ async function showStudent(studentId, sessionId) {
   renderAttemptTable(state.attempts);
   renderTrends(state.attempts);
   $("#export-student").onclick = () => exportStudent(studentId, progress.student.username);
+  $("#export-student").disabled = false;
   const ghost = $("#rp-ghost");
   for (const a of state.attempts) ghost.add(new Option(`${fmtDate(a.started_at)} ${a.exercise}`, a.session_id));
   const pick = state.attempts.find((a) => a.session_id === sessionId) ?? state.attempts[state.attempts.length - 1];
@@ -126,6 +149,7 @@ function renderTrends(attempts) {
     charts.push(trendChart(canvas, {
       labels: attempts.map((a) => fmtDate(a.started_at)), values, unit: d.unit,
       bands: bandsFor(last?.limits, Math.min(...finite), Math.max(...finite), d.factor),
+      yRange: trendRange(finite, { limits: last?.limits, factor: d.factor, unit: d.unit }),
     }));
   }
 }
@@ -281,29 +305,41 @@ async function showCohort(cohortId) {
   }
   $("#cohort-section").hidden = false;
   $("#cohort-name").textContent = `Cohort ${report.cohort.name}`;
-  const means = report.students.map((s) => s.mean_overall).filter((v) => v !== null);
-  const cohortMean = means.length ? means.reduce((x, y) => x + y, 0) / means.length : null;
   const body = $("#cohort-students tbody");
   body.innerHTML = "";
   for (const s of report.students) {
     const tr = body.insertRow();
     tr.className = "clickable";
-    const attention = needsAttention(s, cohortMean);
-    const cells = [s.student.full_name || s.student.username, s.attempts, s.finished, fmt(s.last_overall, 1), fmt(s.mean_overall, 1), attention];
-    cells.forEach((v, i) => {
+    tr.dataset.student = String(s.student.id);
+    tr.insertCell().textContent = s.student.full_name || s.student.username;
+    for (const n of [s.attempts, s.finished]) {
       const td = tr.insertCell();
-      td.textContent = v;
-      if (i > 0 && i < 5) td.className = "num";
-      if (i === 5 && v) td.className = "attention";
-    });
+      td.textContent = n;
+      td.className = "num";
+    }
+    const last = tr.insertCell();
+    last.textContent = s.last_band ?? "–";
+    last.className = bandClass(s.last_band);
+    const common = tr.insertCell();
+    const scored = Object.values(s.bands ?? {}).reduce((x, y) => x + y, 0);
+    common.textContent = s.common_band ? `${s.common_band} (${s.bands[s.common_band]} of ${scored})` : "–";
+    common.className = bandClass(s.common_band);
+    const attention = tr.insertCell();
+    attention.textContent = needsAttention(s);
+    attention.className = attention.textContent ? "attention" : "";
     tr.addEventListener("click", () => { location.search = `?student=${s.student.id}&cohort=${cohortId}`; });
   }
   const root = $("#distributions");
+  for (const c of charts.filter((x) => root.contains(x.canvas))) { c.destroy(); charts.splice(charts.indexOf(c), 1); }
   root.innerHTML = "";
+  $("#no-distributions").hidden = report.scores.some((d) => d.values?.length);
   for (const d of report.scores) {
     if (!d.values?.length) continue;
-    const canvas = chartBox(root, `${d.name}: median ${d.median.toPrecision(3)} (n=${d.count})`);
-    charts.push(histogramChart(canvas, { values: d.values }));
+    // one display scale for the whole set (a fraction shows in % when every value is in [0, 1])
+    const shown = display({ unit: d.unit ?? "", value: d.min < 0 ? d.min : d.max });
+    const canvas = chartBox(root, `${d.name}: median ${formatShown(d.median, shown)} (n=${d.count})`);
+    canvas.dataset.score = d.name;
+    charts.push(histogramChart(canvas, { values: d.values, unit: shown.unit, factor: shown.factor, integer: d.unit === "count" }));
   }
   $("#export-cohort").hidden = false;
   $("#export-cohort").onclick = async () => {
@@ -312,11 +348,22 @@ async function showCohort(cohortId) {
   };
 }
 
-/** Why a student needs attention ("" when not): no attempt, falling behind, failing. */
-export function needsAttention(s, cohortMean) {
+// A value in a display scale of scores.js's display(), digits as formatItem has them.
+function formatShown(value, shown) {
+  const v = value * shown.factor;
+  const digits = Number.isInteger(v) ? 0 : Math.abs(v) >= 100 ? 0 : Math.abs(v) >= 10 ? 1 : 2;
+  return `${v.toFixed(digits)}${shown.unit && shown.unit !== "count" ? ` ${shown.unit}` : ""}`;
+}
+
+/** Why a student needs attention ("" when not), by the bands of their scored attempts:
+ * none yet, none finished or scored, the latest one failed, most of them failed, the
+ * latest one needs repair. */
+export function needsAttention(s) {
   if (s.attempts === 0) return "no attempts yet";
   if (s.finished === 0) return "no finished attempt";
-  if (s.last_overall !== null && s.mean_overall !== null && s.last_overall < s.mean_overall * 0.8) return "last attempt worse";
-  if (cohortMean !== null && s.mean_overall !== null && s.mean_overall < cohortMean * 0.8) return "below cohort";
+  if (!s.last_band) return "no scored attempt";
+  if (s.last_band === "fail") return "failing: last attempt failed";
+  if (s.common_band === "fail") return "fails most attempts";
+  if (s.last_band === "repair") return "last attempt needs repair";
   return "";
 }

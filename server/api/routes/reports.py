@@ -20,6 +20,7 @@ from fillsim.schemas.api import (
     StudentSummary,
     UserPublic,
 )
+from fillsim.schemas.scores import Band
 from fillsim.server.api.deps import CurrentUser, IdPath, SessionDep, TutorUser, check_sees_student
 from fillsim.server.api.routes.sessions import attempt_public
 from fillsim.server.store import reports
@@ -88,35 +89,48 @@ def _managed_cohort(conn: sa.Connection, user: sa.Row, cohort_id: int) -> sa.Row
     return cohort
 
 
-def _distribution(name: str, values: list[float]) -> ScoreDistribution:
-    a = np.asarray(values, np.float64)
+def _distribution(name: str, item: reports.ItemValues) -> ScoreDistribution:
+    a = np.asarray(item.values, np.float64)
     p25, med, p75 = (float(x) for x in np.percentile(a, [25, 50, 75]))
-    return ScoreDistribution(name=name, count=len(a), mean=float(a.mean()), min=float(a.min()),
-                             p25=p25, median=med, p75=p75, max=float(a.max()), values=values)
+    return ScoreDistribution(name=name, unit=item.unit, count=len(a), mean=float(a.mean()),
+                             min=float(a.min()), p25=p25, median=med, p75=p75,
+                             max=float(a.max()), values=item.values)
+
+
+# Worst first: a student's line sorts by it, a tie for the most common band goes to it.
+BAND_RANK = {Band.FAIL: 0, Band.REPAIR: 1, Band.PASS: 2}
+
+
+def _common_band(bands: Counter[str]) -> Band | None:
+    if not bands:
+        return None
+    return max((Band(b) for b in bands), key=lambda b: (bands[b], -BAND_RANK[b]))
 
 
 @router.get("/cohorts/{cohort_id}", response_model=CohortReport, responses=ERRORS)
 def cohort_report(cohort_id: IdPath, conn: SessionDep, user: TutorUser) -> CohortReport:
+    """Each student's attempts and pass/repair/fail bands (who needs attention first:
+    the latest band fail, then repair, then pass, then no scored attempt), and the
+    distribution of each graded score over the cohort's attempts (SI units as stored)."""
     cohort = _managed_cohort(conn, user, cohort_id)
     by_student = reports.outcomes_by_student(conn, cohort_id)
     summaries = []
     for student in reports.cohort_students(conn, cohort_id):
         runs = by_student.get(student.id, [])
-        overall = [r.overall for r in runs if r.overall is not None]
         bands = [r.band for r in runs if r.band]
+        counts = Counter(bands)
         summaries.append(StudentSummary(
             student=UserPublic.model_validate(student), attempts=len(runs),
             finished=sum(1 for r in runs if r.status in FINAL_STATUSES),
-            last_band=bands[-1] if bands else None, bands=dict(Counter(bands)),
-            last_overall=overall[-1] if overall else None,
-            mean_overall=float(np.mean(overall)) if overall else None,
+            last_band=bands[-1] if bands else None, common_band=_common_band(counts),
+            bands=dict(counts),
         ))
-    # Who needs attention reads from the top: latest fail, then repair, then the rest.
-    rank = {"fail": 0, "repair": 1, "pass": 2, None: 3}
-    summaries.sort(key=lambda s: (rank.get(s.last_band, 3), s.mean_overall or 0.0))
-    values = reports.cohort_score_values(conn, cohort_id)
+
+    summaries.sort(key=lambda s: (BAND_RANK.get(s.last_band, 3), BAND_RANK.get(s.common_band, 3),
+                                  -s.bands.get(Band.FAIL, 0), s.student.username))
+    values = reports.cohort_item_values(conn, cohort_id)
     return CohortReport(cohort=CohortPublic.model_validate(cohort), students=summaries,
-                        scores=[_distribution(n, v) for n, v in sorted(values.items())])
+                        scores=[_distribution(n, v) for n, v in values.items()])
 
 
 @router.get("/cohorts/{cohort_id}/csv", response_class=Response, responses=CSV_RESPONSE)

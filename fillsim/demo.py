@@ -8,7 +8,14 @@ and cures. Prints the URLs of the live view and the tutor dashboard, and when th
 ends its scores and the report URL.
 
     fillsim demo                        # keeps serving after the attempt; Ctrl-C stops
-    fillsim demo --headless --seconds 60   # runs 60 s of attempt, prints scores, exits 0
+    fillsim demo --headless --seconds 60   # the student runs 60 s, prints scores, exits 0
+
+`--seconds` is wall-clock time, so a run takes as long as asked on any machine; where the
+simulation runs slower than real time (Warp's CPU device) that is less simulated attempt,
+and the demo says so next to the scores. SIGINT, SIGTERM or SIGHUP at any phase stop the
+simulated student and then the server cleanly (a running attempt is recorded as
+interrupted); the children run in sessions of their own so that only the demo signals them,
+in that order.
 """
 
 from __future__ import annotations
@@ -29,21 +36,37 @@ import urllib.request
 from pathlib import Path
 from typing import Any
 
+from fillsim.arguments import number, port
+
 DEMO_LAB = "demo"
 START_TIMEOUT_S = 900.0  # first start compiles Warp kernels; a slow CPU takes minutes
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+STUDENT_STOP_S = 10.0  # the client stops within a tick of SIGTERM; then it is killed
 
 
 class DemoError(RuntimeError):
     pass
 
 
+class DemoStopped(Exception):
+    """A stop signal arrived: unwind to run()'s cleanup, which stops the children."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--headless", action="store_true",
                         help="no interactive serving after the attempt: print scores and exit")
-    parser.add_argument("--seconds", type=float, default=0.0,
-                        help="length of the simulated attempt (0: the whole trajectory)")
-    parser.add_argument("--port", type=int, default=8000, help="HTTP port (0: a free one)")
-    parser.add_argument("--zenoh-port", type=int, default=0, help="zenoh port (0: a free one)")
+    parser.add_argument("--seconds", type=number(0.0, what="seconds"), default=0.0,
+                        help="wall-clock seconds the simulated student runs once the scene is "
+                             "built (0: the whole trajectory); where the simulation is slower "
+                             "than real time that is less simulated attempt")
+    parser.add_argument("--port", type=port(allow_zero=True), default=8000,
+                        help="HTTP port (0: a free one)")
+    parser.add_argument("--zenoh-port", type=port(allow_zero=True), default=0,
+                        help="zenoh port (0: a free one)")
     parser.add_argument("--data-dir", default="data/demo", help="folder of the SQLite database")
     parser.add_argument("--exercise", default="class1_molar")
     parser.add_argument("--device", default=None, help="Warp device (default: GPU if present)")
@@ -53,6 +76,21 @@ def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
+
+
+def _check_port_free(port_number: int, flag: str) -> None:
+    """Refuse a port another program listens on: its health check would answer for ours.
+
+    SO_REUSEADDR as the servers bind: a port left in TIME_WAIT is free, a listener is not.
+    """
+    with socket.socket() as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind(("127.0.0.1", port_number))
+        except OSError as exc:
+            raise DemoError(f"port {port_number} is in use ({exc.strerror}): stop what "
+                            f"listens there or pick another with {flag} (0: a free one)"
+                            ) from None
 
 
 def _say(text: str) -> None:
@@ -100,9 +138,15 @@ class Api:
 
 
 class ServerProcess:
-    """`fillsim serve --role both` as a child process, its log lines shown with a prefix."""
+    """`fillsim serve --role both` as a child process, its log lines shown with a prefix.
 
-    def __init__(self, args: argparse.Namespace, http_port: int, zenoh_port: int) -> None:
+    Listed in `children` before it starts, so that run()'s cleanup stops it whenever a
+    signal arrives."""
+
+    def __init__(self, args: argparse.Namespace, http_port: int, zenoh_port: int,
+                 children: list[Any]) -> None:
+        self.proc: subprocess.Popen[str] | None = None
+        children.append(self)
         self.endpoint = f"tcp/127.0.0.1:{zenoh_port}"
         cmd = [sys.executable, "-m", "fillsim.cli", "serve", "--role", "both",
                "--port", str(http_port), "--data-dir", args.data_dir, "--lab", DEMO_LAB,
@@ -111,7 +155,7 @@ class ServerProcess:
             cmd += ["--device", args.device]
         env = {**os.environ, "FILLSIM_ENVIRONMENT": "development", "PYTHONUNBUFFERED": "1"}
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                     text=True, env=env)
+                                     text=True, env=env, start_new_session=True)
         self._reader = threading.Thread(target=self._relay, daemon=True)
         self._reader.start()
 
@@ -121,10 +165,11 @@ class ServerProcess:
             print(f"  server | {line.rstrip()}", flush=True)
 
     def alive(self) -> bool:
-        return self.proc.poll() is None
+        return self.proc is not None and self.proc.poll() is None
 
     def stop(self) -> None:
-        if self.alive():
+        """SIGTERM: uvicorn's shutdown runs the hub's, which marks live attempts interrupted."""
+        if self.proc is not None and self.alive():
             self.proc.send_signal(signal.SIGTERM)
             try:
                 self.proc.wait(timeout=30)
@@ -147,9 +192,13 @@ def _create_admin(data_dir: str, username: str, password: str) -> None:
 def _wait(what: str, ready, server: ServerProcess, timeout: float) -> None:
     t0 = time.monotonic()
     last = 0.0
-    while not ready():
+    while True:
+        # Alive first: a ready() answered after our child died came from someone else.
         if not server.alive():
-            raise DemoError(f"the server stopped while waiting for {what}")
+            raise DemoError(f"the server exited ({server.proc.returncode}) while waiting "
+                            f"for {what}; its log is above")
+        if ready():
+            return
         waited = time.monotonic() - t0
         if waited > timeout:
             raise DemoError(f"gave up waiting for {what} after {timeout:.0f} s")
@@ -193,8 +242,32 @@ def _simulation_rate(api: Api, sid: str, jwt: str, wait_s: float = 2.0) -> float
     return max(0.01, min(1.0, (s1 - s0) / (t1 - t0)))
 
 
-def _run_student(started: dict[str, Any], endpoint: str, seconds: float) -> int:
+class StudentProcess:
     """The simulated student: `fillsim client --device sim` along the Class I trajectory."""
+
+    def __init__(self, started: dict[str, Any], endpoint: str, seconds: float,
+                 children: list[Any]) -> None:
+        self.proc: subprocess.Popen[bytes] | None = None
+        children.append(self)
+        self.proc = subprocess.Popen(_student_command(started, endpoint, seconds),
+                                     start_new_session=True)
+
+    def wait(self) -> int:
+        assert self.proc is not None
+        return self.proc.wait()
+
+    def stop(self) -> None:
+        """SIGTERM: the client zeroes the force and closes its link, then exits."""
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(timeout=STUDENT_STOP_S)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+
+
+def _student_command(started: dict[str, Any], endpoint: str, seconds: float) -> list[str]:
     anchor = started.get("scene", {}).get("cavity_anchor")
     cmd = [sys.executable, "-m", "fillsim.cli", "client", "--device", "sim",
            "--trajectory", "class1_fill", f"--server={endpoint}", f"--lab={started['lab']}",
@@ -207,7 +280,7 @@ def _run_student(started: dict[str, Any], endpoint: str, seconds: float) -> int:
     # The student's script follows the simulation's pace (slower than real time on a
     # CPU, and slower as the scene fills): presses and cures last as written, in sim time.
     cmd.append("--pace=auto")
-    return subprocess.run(cmd).returncode
+    return cmd
 
 
 def _print_scores(scores: dict[str, Any] | None) -> None:
@@ -230,75 +303,123 @@ def _print_scores(scores: dict[str, Any] | None) -> None:
               f"excessive-force events {cond.get('excessive_events', 0)}", flush=True)
 
 
-def run(args: argparse.Namespace) -> int:
-    http_port = args.port or _free_port()
-    zenoh_port = args.zenoh_port or _free_port()
-    base = f"http://127.0.0.1:{http_port}"
-    api = Api(base)
-    Path(args.data_dir).mkdir(parents=True, exist_ok=True)
+def _raise_on_stop_signals() -> dict[int, Any]:
+    """From now on a stop signal raises DemoStopped in the main thread; returns the old
+    handlers. Installed before any child starts, so no phase can leave one behind."""
+    def stop(signum: int, _frame: Any) -> None:
+        raise DemoStopped(signum)
+
+    return {sig: signal.signal(sig, stop) for sig in STOP_SIGNALS}
+
+
+def _demo_admin(data_dir: str) -> tuple[str, str]:
+    """The demo admin's name and password, creating the admin in a fresh data folder."""
     admin_user = "demo-admin"
-    secret = Path(args.data_dir) / ".demo-admin"  # the demo admin's password, 0600
-    if secret.exists():
-        admin_password = secret.read_text().strip()
-    else:
-        admin_password = secrets.token_urlsafe(16)
-        _say(f"data folder {args.data_dir} (SQLite); creating the demo admin")
-        try:
-            _create_admin(args.data_dir, admin_user, admin_password)
-        except DemoError as exc:
-            print(f"demo: {exc}", file=sys.stderr)
-            return 1
-        secret.write_text(admin_password)
-        secret.chmod(0o600)
-    _say("starting the server; the first start compiles the Warp kernels (a minute or more)")
-    server = ServerProcess(args, http_port, zenoh_port)
+    folder = Path(data_dir)
     try:
-        _wait("the HTTP API", api.healthy, server, 120.0)
-        admin_jwt = api.login(admin_user, admin_password)
-        _wait("a simulation worker", lambda: bool(api.call("GET", "/api/workers",
-                                                           jwt=admin_jwt)), server, 120.0)
-        people = _setup_people(api, admin_jwt, args.exercise)
-        student, tutor = people["student"], people["tutor"]
-        student_jwt = api.login(student["username"], student["password"])
-        _say(f"starting the student's attempt at {args.exercise} (builds the scene)")
-        started = api.call("POST", "/api/sessions", {"exercise": args.exercise}, student_jwt,
-                           timeout=START_TIMEOUT_S)
-        sid = started["session_id"]
-        _say(f"live view       {base}/student.html?session={sid}")
-        _say(f"tutor dashboard {base}/tutor.html")
-        _say(f"log in as student {student['username']} / {student['password']}")
-        _say(f"log in as tutor   {tutor['username']} / {tutor['password']}")
-        rate = _simulation_rate(api, sid, student_jwt)
-        if rate < 0.95:
-            _say(f"the simulation runs at {rate:.2f}x real time here; the simulated student "
-                 "follows its pace (the whole filling takes a few minutes)")
-        _say("the simulated student dispenses, condenses layer by layer and cures")
-        rc = _run_student(started, server.endpoint, args.seconds)
-        if rc != 0:
-            _say(f"the simulated student exited with {rc}")
-        try:
-            api.call("POST", f"/api/sessions/{sid}/end", {}, student_jwt, timeout=120.0)
-        except DemoError as exc:
-            _say(f"ending the attempt: {exc}")
-        scores = None
-        for _ in range(120):  # the worker's final scores reach the store asynchronously
-            try:
-                scores = api.call("GET", f"/api/sessions/{sid}/scores", jwt=student_jwt)
-                break
-            except DemoError:
-                time.sleep(0.5)
-        _print_scores(scores)
-        _say(f"report          {base}/report.html?student={student['id']}&session={sid}")
-        if not args.headless:
-            _say("serving on; Ctrl-C stops the demo")
-            stop = threading.Event()
-            signal.signal(signal.SIGINT, lambda *_: stop.set())
-            signal.signal(signal.SIGTERM, lambda *_: stop.set())
-            while not stop.is_set() and server.alive():
-                stop.wait(0.5)
-        return 0 if scores else 1
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise DemoError(f"cannot create the data folder {data_dir}: {exc.strerror}") from None
+    secret = folder / ".demo-admin"  # the demo admin's password, 0600
+    if secret.exists():
+        return admin_user, secret.read_text().strip()
+    admin_password = secrets.token_urlsafe(16)
+    _say(f"data folder {data_dir} (SQLite); creating the demo admin")
+    _create_admin(data_dir, admin_user, admin_password)
+    secret.write_text(admin_password)
+    secret.chmod(0o600)
+    return admin_user, admin_password
+
+
+def _sim_time(api: Api, sid: str, jwt: str) -> float | None:
+    """Simulated seconds of the session so far (None: the hub does not say)."""
+    try:
+        stats = api.call("GET", f"/api/sessions/{sid}", jwt=jwt).get("stats") or {}
+    except DemoError:
+        return None
+    value = stats.get("sim_time")
+    return float(value) if isinstance(value, int | float) else None
+
+
+def run(args: argparse.Namespace) -> int:
+    previous_handlers = _raise_on_stop_signals()
+    children: list[ServerProcess | StudentProcess] = []
+    try:
+        return _run(args, children)
     except DemoError as exc:
         print(f"demo: {exc}", file=sys.stderr)
         return 1
+    except DemoStopped as exc:
+        _say(f"stopped by {exc}; stopping the simulated student and the server")
+        return 128 + exc.signum
     finally:
-        server.stop()
+        # A second signal must not cut this short and orphan a child.
+        for sig in STOP_SIGNALS:
+            signal.signal(sig, signal.SIG_IGN)
+        for child in reversed(children):
+            child.stop()  # the student first, then the server (it records the attempt)
+        for sig, handler in previous_handlers.items():
+            signal.signal(sig, handler)
+
+
+def _run(args: argparse.Namespace, children: list[Any]) -> int:
+    http_port = args.port or _free_port()
+    zenoh_port = args.zenoh_port or _free_port()
+    _check_port_free(http_port, "--port")
+    _check_port_free(zenoh_port, "--zenoh-port")
+    base = f"http://127.0.0.1:{http_port}"
+    api = Api(base)
+    admin_user, admin_password = _demo_admin(args.data_dir)
+    _say("starting the server; the first start compiles the Warp kernels (a minute or more)")
+    server = ServerProcess(args, http_port, zenoh_port, children)
+    _wait("the HTTP API", api.healthy, server, 120.0)
+    admin_jwt = api.login(admin_user, admin_password)
+    _wait("a simulation worker", lambda: bool(api.call("GET", "/api/workers",
+                                                       jwt=admin_jwt)), server, 120.0)
+    people = _setup_people(api, admin_jwt, args.exercise)
+    student, tutor = people["student"], people["tutor"]
+    student_jwt = api.login(student["username"], student["password"])
+    _say(f"starting the student's attempt at {args.exercise} (builds the scene)")
+    started = api.call("POST", "/api/sessions", {"exercise": args.exercise}, student_jwt,
+                       timeout=START_TIMEOUT_S)
+    sid = started["session_id"]
+    _say(f"live view       {base}/student.html?session={sid}")
+    _say(f"tutor dashboard {base}/tutor.html")
+    _say(f"log in as student {student['username']} / {student['password']}")
+    _say(f"log in as tutor   {tutor['username']} / {tutor['password']}")
+    rate = _simulation_rate(api, sid, student_jwt)
+    if rate < 0.95:
+        _say(f"the simulation runs at {rate:.2f}x real time here; the simulated student "
+             "follows its pace (the whole filling takes a few minutes)")
+    _say("the simulated student dispenses, condenses layer by layer and cures")
+    t0 = time.monotonic()
+    rc = StudentProcess(started, server.endpoint, args.seconds, children).wait()
+    ran_s = time.monotonic() - t0
+    if rc != 0:
+        _say(f"the simulated student exited with {rc}")
+    if args.seconds > 0 and ran_s >= args.seconds - 1.0:
+        simulated = _sim_time(api, sid, student_jwt)
+        shown = "" if simulated is None else f" ({simulated:.1f} s of simulated attempt)"
+        _say(f"stopped the simulated student after {args.seconds:g} s{shown}, as --seconds "
+             "asked: the scores are of the filling as far as it got")
+    try:
+        api.call("POST", f"/api/sessions/{sid}/end", {}, student_jwt, timeout=120.0)
+    except DemoError as exc:
+        _say(f"ending the attempt: {exc}")
+    scores = None
+    for _ in range(120):  # the worker's final scores reach the store asynchronously
+        try:
+            scores = api.call("GET", f"/api/sessions/{sid}/scores", jwt=student_jwt)
+            break
+        except DemoError:
+            time.sleep(0.5)
+    _print_scores(scores)
+    _say(f"report          {base}/report.html?student={student['id']}&session={sid}")
+    if not args.headless:
+        _say("serving on; Ctrl-C stops the demo")
+        try:
+            while server.alive():
+                time.sleep(0.5)
+        except DemoStopped:
+            pass  # the documented way to end an interactive demo: not an error
+    return 0 if scores else 1

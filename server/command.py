@@ -13,32 +13,46 @@ import logging
 import os
 import signal
 import socket
+import sys
 import threading
 
+from fillsim.server.worker.settings import MAX_SCALE, MAX_TICK_HZ, MIN_SCALE
+
+from fillsim.arguments import endpoint, number, port, whole_number
+
 log = logging.getLogger("fillsim.serve")
+
+
+class StartRefused(ValueError):
+    """A setting or the machine rules the start out; the message says what to change."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--role", choices=("both", "hub", "worker"), default="both")
     parser.add_argument("--host", default="127.0.0.1", help="HTTP address (default 127.0.0.1)")
-    parser.add_argument("--port", type=int, default=8000, help="HTTP port (default 8000)")
+    parser.add_argument("--port", type=port(), default=8000, help="HTTP port (default 8000)")
     parser.add_argument("--zenoh-mode", choices=("router", "peer", "client"), default=None,
                         help="default: router for both/hub, peer for worker")
     parser.add_argument("--listen", action="append", default=None, metavar="ENDPOINT",
+                        type=endpoint(listen=True),
                         help="zenoh listen endpoint (repeatable; default tcp/0.0.0.0:7447 "
                              "for both/hub)")
     parser.add_argument("--connect", action="append", default=None, metavar="ENDPOINT",
+                        type=endpoint(),
                         help="zenoh endpoint to connect to (repeatable), e.g. tcp/hub:7447")
     parser.add_argument("--zenoh-config", default=None, help="zenoh JSON5 config file")
     parser.add_argument("--data-dir", default=None, help="folder of the database (hub)")
     parser.add_argument("--lab", default=None, help="lab name in the zenoh keys")
     parser.add_argument("--worker-id", default=None, help="default: <host>-<pid>")
     parser.add_argument("--device", default=None, help="Warp device, e.g. cpu or cuda:0")
-    parser.add_argument("--max-sessions", type=int, default=8)
-    parser.add_argument("--tick-hz", type=float, default=None)
-    parser.add_argument("--substeps", type=int, default=None,
+    parser.add_argument("--max-sessions", type=whole_number(1), default=8,
+                        help="sessions one worker runs at once (default 8)")
+    parser.add_argument("--tick-hz", type=number(0.0, MAX_TICK_HZ, lowest_open=True, what="Hz"),
+                        default=None, help="haptic tick rate of the worker (default 1000)")
+    parser.add_argument("--substeps", type=whole_number(1), default=None,
                         help="physics substeps per tick (default: 16 on a GPU, 8 on the CPU)")
-    parser.add_argument("--scale", type=float, default=None,
+    parser.add_argument("--scale", type=number(MIN_SCALE, MAX_SCALE, what="a scale"),
+                        default=None,
                         help="exercise scale of new sessions (default: 1 on a GPU, 0.25 on "
                              "the CPU)")
     parser.add_argument("--log-level", default=os.environ.get("FILLSIM_LOG_LEVEL", "INFO"))
@@ -63,9 +77,43 @@ def _settings(args: argparse.Namespace):
         overrides["zenoh_connect"] = args.connect
     if args.zenoh_config:
         overrides["zenoh_config_file"] = args.zenoh_config
-    if args.tick_hz:
+    if args.tick_hz is not None:
         overrides["tick_hz"] = args.tick_hz
     return Settings(**overrides)
+
+
+def _one_line(exc: Exception) -> str:
+    """A pydantic ValidationError (many lines) as `field: message; ...`, others as they are."""
+    errors = getattr(exc, "errors", None)
+    if not callable(errors):
+        return str(exc)
+    return "; ".join(f"{'.'.join(str(p) for p in e['loc']) or 'settings'}: {e['msg']}"
+                     for e in errors())
+
+
+def _worker_settings(settings, args: argparse.Namespace):
+    from fillsim.server.worker import WorkerSettings
+
+    return WorkerSettings(tick_hz=settings.tick_hz, max_sessions=args.max_sessions,
+                          substeps=args.substeps, scale=args.scale)
+
+
+def _check_start(args: argparse.Namespace) -> None:
+    """Everything a start can be refused for, before zenoh opens or kernels compile."""
+    if args.role in ("both", "hub"):
+        try:
+            family = socket.getaddrinfo(args.host, args.port, type=socket.SOCK_STREAM)[0][0]
+            with socket.socket(family) as probe:  # as uvicorn binds: TIME_WAIT is free,
+                probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # a listener not
+                probe.bind((args.host, args.port))
+        except OSError as exc:
+            raise StartRefused(f"cannot serve HTTP on {args.host}:{args.port}: "
+                               f"{exc.strerror} (is another server on port {args.port}?)"
+                               ) from None
+    if args.role in ("both", "worker") and args.device:
+        from fillsim.server.warp_devices import check_device
+
+        check_device(args.device)
 
 
 def _worker_id(args: argparse.Namespace) -> str:
@@ -75,13 +123,13 @@ def _worker_id(args: argparse.Namespace) -> str:
     return f"{host[:40] or 'worker'}-{os.getpid()}"
 
 
-def _start_worker(session, settings, args: argparse.Namespace):
-    from fillsim.server.worker import Worker, WorkerSettings
+def _start_worker(session, settings, worker_settings, args: argparse.Namespace):
+    from fillsim.server.worker import Worker
 
-    worker_settings = WorkerSettings(tick_hz=settings.tick_hz, max_sessions=args.max_sessions,
-                                     substeps=args.substeps, scale=args.scale)
     worker = Worker(session, settings.lab, _worker_id(args), device=args.device,
                     settings=worker_settings)
+
+    failed = threading.Event()
 
     def start() -> None:
         try:
@@ -91,11 +139,11 @@ def _start_worker(session, settings, args: argparse.Namespace):
                   flush=True)
         except Exception:
             log.exception("the worker did not start")
+            failed.set()
 
     # Kernel compilation may take minutes on a first start: serve HTTP meanwhile.
-    thread = threading.Thread(target=start, name="fillsim-worker-start", daemon=True)
-    thread.start()
-    return worker, thread
+    threading.Thread(target=start, name="fillsim-worker-start", daemon=True).start()
+    return worker, failed
 
 
 def run(args: argparse.Namespace) -> int:
@@ -105,21 +153,29 @@ def run(args: argparse.Namespace) -> int:
         logging.getLogger(noisy).setLevel(logging.WARNING)
     try:
         settings = _settings(args)
-    except ValueError as exc:
-        print(f"fillsim serve: {exc}")
+        worker_settings = _worker_settings(settings, args)
+        _check_start(args)
+    except ValueError as exc:  # pydantic's ValidationError is one too
+        print(f"fillsim serve: {_one_line(exc)}", file=sys.stderr)
         return 2
+    import zenoh
+
     from fillsim.zenoh_session import open_session
 
-    session = open_session(settings.zenoh_mode, settings.zenoh_connect, settings.zenoh_listen,
-                           settings.zenoh_config_file)
+    try:
+        session = open_session(settings.zenoh_mode, settings.zenoh_connect,
+                               settings.zenoh_listen, settings.zenoh_config_file)
+    except zenoh.ZError as exc:  # e.g. the listen port is taken
+        print(f"fillsim serve: zenoh: {str(exc).split(' at /')[0]}", file=sys.stderr)
+        return 2
     print(f"fillsim: zenoh {settings.zenoh_mode}, listen {settings.zenoh_listen or '-'}, "
           f"connect {settings.zenoh_connect or '-'}, lab {settings.lab}", flush=True)
     worker = None
     try:
         if args.role in ("both", "worker"):
-            worker, started = _start_worker(session, settings, args)
+            worker, failed = _start_worker(session, settings, worker_settings, args)
         if args.role == "worker":
-            return _wait_for_signal(started)
+            return _wait_for_signal(failed)
         return _serve_http(settings, session, args)
     finally:
         if worker is not None:
@@ -127,12 +183,18 @@ def run(args: argparse.Namespace) -> int:
         session.close()
 
 
-def _wait_for_signal(started: threading.Thread) -> int:
+def _wait_for_signal(failed: threading.Event) -> int:
+    """Until SIGTERM/SIGINT (0), or 1 if the worker fails to start: a worker-only process
+    without its worker would look alive to systemd while serving nothing."""
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
     print("fillsim: worker running; SIGTERM or Ctrl-C stops it", flush=True)
-    stop.wait()
+    while not stop.wait(0.5):
+        if failed.is_set():
+            print("fillsim serve: the worker did not start (see the log above)",
+                  file=sys.stderr)
+            return 1
     return 0
 
 

@@ -98,10 +98,17 @@ def _commit() -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..warp_devices import check_device  # noqa: PLC0415
     from .reference import WarpExampleSPH  # noqa: PLC0415
     from .scenes import build_case  # noqa: PLC0415
 
     wp.config.quiet = True
+    if args.device is not None:
+        try:
+            check_device(args.device)
+        except ValueError as exc:
+            _log(f"fillsim bench: {exc}")
+            return 2
     wp.init()
     device = wp.get_device(args.device)
     names = [c.strip() for c in args.cases.split(",") if c.strip()]

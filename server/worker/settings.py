@@ -7,6 +7,10 @@ from dataclasses import dataclass, replace
 CPU_SCALE = 0.25  # default exercise scale on Warp's CPU device
 GPU_SUBSTEPS = 16
 CPU_SUBSTEPS = 8
+# Accepted ranges, checked when the settings are made (a worker's start, not its first
+# session). The scale range is the exercise builder's (server/exercise/build.py).
+MIN_SCALE, MAX_SCALE = 0.01, 1000.0
+MAX_TICK_HZ = 10_000.0  # also the hub's bound (server/settings.py)
 
 
 @dataclass(frozen=True)
@@ -41,6 +45,17 @@ class WorkerSettings:
     # Warp launch releases the GIL, and taking it back from a busy thread (scoring, zenoh
     # callbacks) waits up to this long: the default 5 ms would stall a 1 ms tick.
     gil_switch_interval_s: float | None = 0.0005
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.tick_hz <= MAX_TICK_HZ:
+            raise ValueError(f"tick_hz must be in (0, {MAX_TICK_HZ:g}] Hz, got {self.tick_hz:g}")
+        if self.substeps is not None and self.substeps < 1:
+            raise ValueError(f"substeps must be at least 1, got {self.substeps}")
+        if self.max_sessions < 1:
+            raise ValueError(f"max_sessions must be at least 1, got {self.max_sessions}")
+        if self.scale is not None and not MIN_SCALE <= self.scale <= MAX_SCALE:
+            raise ValueError(f"scale must be in [{MIN_SCALE:g}, {MAX_SCALE:g}], "
+                             f"got {self.scale:g}")
 
     def for_device(self, is_gpu: bool) -> WorkerSettings:
         """These settings with the device-dependent defaults filled in."""

@@ -14,13 +14,18 @@ import os
 import signal
 import sys
 import threading
+from pathlib import Path
 from typing import Any
+
+from fillsim.arguments import endpoint, number
 
 from .coupling import CouplingGains, UnsafeCoupling
 from .devices import ADAPTERS, DeviceUnavailable, make_device
 from .pose_filter import DEFAULT_POSE_SMOOTHING_S
 from .safety import WatchdogConfig
-from .timing import DEFAULT_SPIN_S
+from .timing import DEFAULT_SPIN_S, MAX_RATE_HZ, MIN_RATE_HZ
+
+NEVER_CONNECTED = 4  # exit status: stopped without a single answer from the server
 
 
 def _vec3(text: str) -> tuple[float, float, float]:
@@ -47,8 +52,9 @@ def _non_negative(unit: str):
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--device", choices=sorted(ADAPTERS), default="sim")
-    parser.add_argument("--server", action="append", default=[],
-                        help="zenoh endpoint of the lab router, e.g. tcp/10.0.0.2:7447")
+    parser.add_argument("--server", action="append", default=[], type=endpoint(),
+                        help="zenoh endpoint of the lab router, e.g. tcp/10.0.0.2:7447 "
+                             "(retried until it answers: lab PCs may boot before the server)")
     parser.add_argument("--mode", default="client", choices=("client", "peer"))
     parser.add_argument("--zenoh-config", default=None, help="zenoh config file (TLS, auth)")
     parser.add_argument("--lab", default="lab")
@@ -57,7 +63,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--hub", help="hub URL: log in and start a session through the REST API")
     parser.add_argument("--user", help="hub user name (password from FILLSIM_PASSWORD or a prompt)")
     parser.add_argument("--exercise", default="class1_molar", help="exercise to start (--hub)")
-    parser.add_argument("--rate", type=float, default=1000.0, help="loop rate, Hz")
+    parser.add_argument("--rate", type=number(MIN_RATE_HZ, MAX_RATE_HZ, what="a rate in Hz"),
+                        default=1000.0,
+                        help=f"loop rate, Hz ({MIN_RATE_HZ:g}-{MAX_RATE_HZ:g}, default 1000)")
     parser.add_argument("--stiffness", type=float, default=CouplingGains.stiffness,
                         help="coupling spring, N/m")
     parser.add_argument("--damping", type=float, default=CouplingGains.damping,
@@ -88,7 +96,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="sim: trajectory seconds per second, (0, 1], or 'auto': follow "
                              "the server's simulated-time rate (from its answer rate)")
     parser.add_argument("--record", default=None, help="record device poses to this CSV")
-    parser.add_argument("--seconds", type=float, default=0.0,
+    parser.add_argument("--seconds", type=_non_negative("seconds"), default=0.0,
                         help="stop after this long (0: until the session ends or Ctrl-C)")
     parser.add_argument("--no-realtime", action="store_true", help="do not ask for SCHED_FIFO")
     parser.add_argument("--priority", type=int, default=20, help="SCHED_FIFO priority")
@@ -122,6 +130,9 @@ def device_options(args: argparse.Namespace, tick_s: float) -> dict[str, Any]:
     elif args.device == "replay":
         if not args.replay:
             raise DeviceUnavailable("replay: name the recording with --replay FILE")
+        if not Path(args.replay).is_file():
+            raise DeviceUnavailable(f"replay: no recording at {args.replay} (a CSV from "
+                                    "--record, or a trajectory JSON)")
         opts = {"path": args.replay, "tick_s": tick_s, "loop": args.loop}
     elif args.device == "spacemouse":
         opts = {"tick_s": tick_s}
@@ -183,6 +194,9 @@ def _session_from_hub(args: argparse.Namespace) -> None:
         raise HubError("--hub needs --user")
     password = os.environ.get("FILLSIM_PASSWORD")
     if password is None:
+        if not sys.stdin.isatty():
+            raise HubError(f"no password for {args.user}: set FILLSIM_PASSWORD (there is no "
+                           "terminal to ask on)")
         import getpass
 
         password = getpass.getpass(f"password for {args.user} at {args.hub}: ")
@@ -209,7 +223,7 @@ def run(args: argparse.Namespace) -> int:
         if args.hub:
             _session_from_hub(args)
     except Exception as exc:  # HubError, URLError: report, never a traceback
-        print(f"fillsim client: hub: {exc}", file=sys.stderr)
+        print(f"fillsim client: hub: {exc or type(exc).__name__}", file=sys.stderr)
         return 2
     if not args.session or not args.token:
         print("fillsim client: give --session and --token (or --hub with --user)",
@@ -245,8 +259,9 @@ def run(args: argparse.Namespace) -> int:
     client = HapticClient(config, device)
     try:
         client.open()
-    except (DeviceUnavailable, UnsafeCoupling) as exc:
-        print(f"fillsim client: {exc}", file=sys.stderr)
+    except (DeviceUnavailable, UnsafeCoupling, OSError, ValueError) as exc:
+        # OSError, ValueError: a recording or trajectory file that cannot be read
+        print(f"fillsim client: {args.device}: {exc}", file=sys.stderr)
         device.close()
         return 3
     recorder = None
@@ -293,4 +308,17 @@ def run(args: argparse.Namespace) -> int:
               f"{report.get('period_error_p99_us', float('nan')):.1f} us, missed "
               f"{int(report.get('missed', 0))}, forces {report['forces_accepted']} "
               f"(refused {sum(report['forces_refused'].values())})", file=sys.stderr)
+    if report["forces_accepted"] == 0:
+        print(f"fillsim client: {_never_connected(report, config.connect, client)}",
+              file=sys.stderr)
+        return NEVER_CONNECTED
     return 0
+
+
+def _never_connected(report: dict[str, Any], connect: list[str], client: Any) -> str:
+    """Why a run that got no answer at all failed: no router, or a router but no session."""
+    if not report.get("link_opens"):
+        why = client.link.last_error or "no answer"
+        return f"never reached a zenoh router at {', '.join(connect)} ({why})"
+    return (f"reached the router but the server never answered for session "
+            f"{client.cfg.session_id} (is the session live, the lab and token right?)")

@@ -20,6 +20,7 @@ import numpy as np
 
 PR_SET_TIMERSLACK = 29  # linux/prctl.h
 DEFAULT_SPIN_S = 0.0004  # covers the OS sleep's usual 50-100 us overshoot with margin
+MIN_RATE_HZ, MAX_RATE_HZ = 10.0, 10_000.0  # loop rates the Pacer accepts
 
 
 @dataclass
@@ -114,8 +115,9 @@ class Pacer:
     """Wakes the caller at t0 + k*period with sleep-then-spin."""
 
     def __init__(self, rate_hz: float, spin_s: float = DEFAULT_SPIN_S) -> None:
-        if not 10.0 <= rate_hz <= 10000.0:
-            raise ValueError(f"loop rate {rate_hz} Hz is outside 10-10000 Hz")
+        if not MIN_RATE_HZ <= rate_hz <= MAX_RATE_HZ:
+            raise ValueError(f"loop rate {rate_hz:g} Hz is outside "
+                             f"{MIN_RATE_HZ:g}-{MAX_RATE_HZ:g} Hz")
         self.period_ns = int(round(1e9 / rate_hz))
         self.spin_ns = int(spin_s * 1e9)
         self.t0_ns = 0

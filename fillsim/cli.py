@@ -45,7 +45,14 @@ def main(argv: list[str] | None = None) -> int:
     sub_parser = argparse.ArgumentParser(prog=f"fillsim {name}", description=SUBCOMMANDS[name][1])
     module.add_arguments(sub_parser)
     args = sub_parser.parse_args(argv[1:])
-    return int(module.run(args) or 0)
+    try:
+        return int(module.run(args) or 0)
+    except OSError as exc:
+        # A folder that cannot be made, a file that cannot be read, a port taken: the
+        # user's setup, told in one line (a traceback would bury what to fix).
+        where = f": {exc.filename}" if exc.filename else ""
+        print(f"fillsim {name}: {exc.strerror or exc}{where}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

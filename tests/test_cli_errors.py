@@ -1,0 +1,213 @@
+"""Bad input to the `fillsim` subcommands: one clear line and a non-zero exit, no traceback.
+
+Each runs the real command in a subprocess and fails before any Warp kernel compiles.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ENV = {**os.environ, "FILLSIM_ENVIRONMENT": "development", "PYTHONUNBUFFERED": "1"}
+ENV.pop("FILLSIM_PASSWORD", None)
+TOKEN = "ab" * 16
+
+
+def fillsim(*args: str, timeout: float = 120, env: dict[str, str] | None = None,
+            stdin: str | None = None) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "fillsim.cli", *args], capture_output=True,
+                          text=True, timeout=timeout, env=env or ENV,
+                          input=stdin, stdin=None if stdin is not None else subprocess.DEVNULL)
+
+
+def refused(proc: subprocess.CompletedProcess[str], rc: int, *words: str) -> str:
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == rc, out[-3000:]
+    assert "Traceback" not in out, out[-3000:]
+    for word in words:
+        assert word in out, out[-3000:]
+    return out
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@pytest.fixture
+def taken_port():
+    """A port something else listens on (as another server would)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        yield int(s.getsockname()[1])
+
+
+@pytest.fixture
+def unusable_dir(tmp_path: Path) -> str:
+    """A folder that cannot be created: its parent is a file."""
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    return str(blocker / "data")
+
+
+# ------------------------------------------------------------------ ports
+
+@pytest.mark.parametrize("argv", [
+    ["demo", "--headless", "--port", "99999"],
+    ["demo", "--headless", "--zenoh-port", "-1"],
+    ["serve", "--role", "hub", "--port", "65536"],
+    ["serve", "--role", "hub", "--port", "0"],
+])
+def test_ports_outside_1_to_65535_are_refused(argv):
+    refused(fillsim(*argv), 2, "a port is a whole number", "65535")
+
+
+@pytest.mark.parametrize("argv, bad", [
+    (["serve", "--role", "hub", "--listen", "notanendpoint"], "notanendpoint"),
+    (["serve", "--role", "worker", "--connect", "tcp/10.0.0.2:99999"], "99999"),
+    (["client", "--session", "s1", "--token", TOKEN, "--server", "notanendpoint"],
+     "notanendpoint"),
+    (["client", "--session", "s1", "--token", TOKEN, "--server", "tcp/10.0.0.2"],
+     "tcp/10.0.0.2"),
+])
+def test_malformed_zenoh_endpoints_are_refused_at_once(argv, bad):
+    refused(fillsim(*argv), 2, "endpoint", bad)
+
+
+def test_demo_refuses_an_http_port_in_use(taken_port, tmp_path):
+    out = refused(fillsim("demo", "--headless", "--port", str(taken_port),
+                          "--data-dir", str(tmp_path / "d")), 1,
+                  f"port {taken_port} is in use", "--port")
+    assert "401" not in out  # the other server's answer to our login (the QA report)
+
+
+def test_demo_refuses_a_zenoh_port_in_use(taken_port, tmp_path):
+    refused(fillsim("demo", "--headless", "--port", "0", "--zenoh-port", str(taken_port),
+                    "--data-dir", str(tmp_path / "d")), 1,
+            f"port {taken_port} is in use", "--zenoh-port")
+
+
+def test_serve_refuses_an_http_port_in_use(taken_port, tmp_path):
+    refused(fillsim("serve", "--role", "both", "--port", str(taken_port), "--listen",
+                    f"tcp/127.0.0.1:{free_port()}", "--data-dir", str(tmp_path / "d")), 2,
+            f"127.0.0.1:{taken_port}", "in use")
+
+
+def test_serve_refuses_a_zenoh_listen_port_in_use(taken_port, tmp_path):
+    refused(fillsim("serve", "--role", "hub", "--port", str(free_port()), "--listen",
+                    f"tcp/127.0.0.1:{taken_port}", "--data-dir", str(tmp_path / "d")), 2,
+            "fillsim serve: zenoh:", "in use")
+
+
+# ------------------------------------------------------------------ serve
+
+def serve(tmp_path: Path, *extra: str, env: dict[str, str] | None = None):
+    return fillsim("serve", "--role", "both", "--port", str(free_port()), "--listen",
+                   f"tcp/127.0.0.1:{free_port()}", "--data-dir", str(tmp_path / "d"), *extra,
+                   env=env)
+
+
+@pytest.mark.parametrize("role", ["both", "worker"])
+def test_serve_refuses_an_unknown_warp_device_naming_the_available_ones(tmp_path, role):
+    proc = fillsim("serve", "--role", role, "--port", str(free_port()), "--listen",
+                   f"tcp/127.0.0.1:{free_port()}", "--data-dir", str(tmp_path / "d"),
+                   "--device", "nope")
+    refused(proc, 2, "'nope'", "available: cpu")
+    assert "hub of lab" not in proc.stdout  # it never started serving
+
+
+@pytest.mark.parametrize("flag, value, accepted", [
+    ("--scale", "-1", ">= 0.01 and <= 1000"),
+    ("--tick-hz", "0", "> 0 and <= 10000"),
+    ("--tick-hz", "nan", "> 0 and <= 10000"),
+    ("--substeps", "0", ">= 1"),
+    ("--max-sessions", "0", ">= 1"),
+])
+def test_serve_refuses_bad_tuning_values_at_start(tmp_path, flag, value, accepted):
+    refused(serve(tmp_path, flag, value), 2, f"argument {flag}", accepted)
+
+
+def test_serve_refuses_a_bad_tick_rate_from_the_environment_in_one_line(tmp_path):
+    proc = serve(tmp_path, env={**ENV, "FILLSIM_TICK_HZ": "0"})
+    refused(proc, 2, "fillsim serve: tick_hz:", "greater than 0")
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+
+
+def test_worker_settings_refuse_values_the_worker_would_fail_on_later():
+    from fillsim.server.worker.settings import WorkerSettings
+
+    for bad in ({"scale": -1.0}, {"tick_hz": 0.0}, {"substeps": 0}, {"max_sessions": 0}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            WorkerSettings(**bad)
+    assert WorkerSettings(tick_hz=500.0, scale=0.5).tick_hz == 500.0  # given: kept
+
+
+# ------------------------------------------------------------------ bench
+
+def test_bench_refuses_an_unknown_warp_device():
+    refused(fillsim("bench", "--device", "nope", "--cases", "paper"), 2,
+            "fillsim bench:", "'nope'", "available: cpu")
+
+
+def test_bench_refuses_cuda_on_a_machine_without_a_gpu():
+    import warp as wp
+
+    wp.config.quiet = True
+    if wp.is_cuda_available():
+        pytest.skip("this machine has a GPU")
+    refused(fillsim("bench", "--device", "cuda", "--cases", "paper"), 2,
+            "no CUDA device", "available: cpu")
+
+
+# ------------------------------------------------------------------ client
+
+def client(*extra: str, timeout: float = 60) -> subprocess.CompletedProcess[str]:
+    return fillsim("client", "--session", "s1", "--token", TOKEN, "--no-realtime", "--quiet",
+                   *extra, timeout=timeout)
+
+
+def test_client_refuses_a_loop_rate_outside_its_range():
+    refused(client("--rate", "-5"), 2, "argument --rate", ">= 10 and <= 10000")
+
+
+def test_client_refuses_negative_seconds():
+    refused(client("--seconds", "-1"), 2, "argument --seconds", ">= 0")
+
+
+def test_client_replay_of_a_missing_file_is_a_device_error(tmp_path):
+    missing = str(tmp_path / "nonexistent.csv")
+    refused(client("--device", "replay", "--replay", missing), 3, "no recording at", missing)
+
+
+def test_client_without_a_password_or_terminal_says_so():
+    refused(client("--hub", f"http://127.0.0.1:{free_port()}", "--user", "alice"), 2,
+            "no password for alice", "FILLSIM_PASSWORD")
+
+
+def test_client_that_never_reaches_a_router_exits_non_zero():
+    # An unreachable router is retried (lab PCs boot before the server) until --seconds;
+    # a run that never got an answer is then a failure, not a success.
+    proc = client("--server", f"tcp/127.0.0.1:{free_port()}", "--seconds", "1.5")
+    refused(proc, 4, "never reached a zenoh router")
+
+
+# ------------------------------------------------------------------ data folders
+
+def test_demo_with_a_data_folder_it_cannot_create(unusable_dir):
+    out = refused(fillsim("demo", "--headless", "--port", "0", "--data-dir", unusable_dir), 1,
+                  "cannot create the data folder", unusable_dir)
+    assert len(out.strip().splitlines()) == 1, out
+
+
+def test_admin_with_a_data_folder_it_cannot_create(unusable_dir):
+    out = refused(fillsim("admin", "create-admin", "--username", "admin", "--data-dir",
+                          unusable_dir, stdin="a-long-password\n"), 1, "fillsim admin:",
+                  unusable_dir)
+    assert len(out.strip().splitlines()) == 1, out

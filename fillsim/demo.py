@@ -309,7 +309,9 @@ def _raise_on_stop_signals() -> dict[int, Any]:
     def stop(signum: int, _frame: Any) -> None:
         raise DemoStopped(signum)
 
-    return {sig: signal.signal(sig, stop) for sig in STOP_SIGNALS}
+    # A signal ignored on the way in stays ignored (SIGHUP under nohup).
+    return {sig: signal.signal(sig, stop) for sig in STOP_SIGNALS
+            if signal.getsignal(sig) is not signal.SIG_IGN}
 
 
 def _demo_admin(data_dir: str) -> tuple[str, str]:
@@ -354,7 +356,7 @@ def run(args: argparse.Namespace) -> int:
         return 128 + exc.signum
     finally:
         # A second signal must not cut this short and orphan a child.
-        for sig in STOP_SIGNALS:
+        for sig in previous_handlers:
             signal.signal(sig, signal.SIG_IGN)
         for child in reversed(children):
             child.stop()  # the student first, then the server (it records the attempt)

@@ -18,7 +18,7 @@ ENV.pop("FILLSIM_PASSWORD", None)
 TOKEN = "ab" * 16
 
 
-def fillsim(*args: str, timeout: float = 120, env: dict[str, str] | None = None,
+def fillsim(*args: str, timeout: float = 60, env: dict[str, str] | None = None,
             stdin: str | None = None) -> subprocess.CompletedProcess[str]:
     return subprocess.run([sys.executable, "-m", "fillsim.cli", *args], capture_output=True,
                           text=True, timeout=timeout, env=env or ENV,
@@ -175,6 +175,12 @@ def client(*extra: str, timeout: float = 60) -> subprocess.CompletedProcess[str]
 
 def test_client_refuses_a_loop_rate_outside_its_range():
     refused(client("--rate", "-5"), 2, "argument --rate", ">= 10 and <= 10000")
+
+
+@pytest.mark.parametrize("value", ["-1", "nan"])
+def test_demo_refuses_seconds_that_are_not_a_length(value):
+    refused(fillsim("demo", "--headless", "--seconds", value), 2, "argument --seconds",
+            ">= 0")
 
 
 def test_client_refuses_negative_seconds():

@@ -19,5 +19,7 @@ def test_headless_demo_runs_an_attempt_and_prints_scores(tmp_path):
     assert "scores of the attempt:" in out
     assert "fill_fraction" in out and "wall_adaptation" in out and "overall" in out
     assert "report.html?student=" in out
+    # --seconds is the student's wall-clock time; the demo says the filling was cut short
+    assert "stopped the simulated student after 12 s" in out
     # the attempt and its scores are in the SQLite file of the data folder
     assert (tmp_path / "demo" / "fillsim.sqlite3").exists()

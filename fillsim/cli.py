@@ -9,6 +9,8 @@ import argparse
 import importlib
 import sys
 
+from fillsim.parent_watch import stop_with_parent
+
 # subcommand -> (module, one-line help); each module defines add_arguments() and run().
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("fillsim.demo", "run server, a simulated student and the web view on this machine"),
@@ -32,6 +34,7 @@ def _load(name: str):
 
 
 def main(argv: list[str] | None = None) -> int:
+    stop_with_parent()
     argv = sys.argv[1:] if argv is None else argv
     parser = argparse.ArgumentParser(prog="fillsim", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")

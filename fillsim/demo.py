@@ -37,6 +37,7 @@ from pathlib import Path
 from typing import Any
 
 from fillsim.arguments import number, port
+from fillsim.parent_watch import child_env
 
 DEMO_LAB = "demo"
 START_TIMEOUT_S = 900.0  # first start compiles Warp kernels; a slow CPU takes minutes
@@ -153,7 +154,8 @@ class ServerProcess:
                "--listen", self.endpoint, "--log-level", "WARNING"]
         if args.device:
             cmd += ["--device", args.device]
-        env = {**os.environ, "FILLSIM_ENVIRONMENT": "development", "PYTHONUNBUFFERED": "1"}
+        env = child_env({**os.environ, "FILLSIM_ENVIRONMENT": "development",
+                         "PYTHONUNBUFFERED": "1"})
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                      text=True, env=env, start_new_session=True)
         self._reader = threading.Thread(target=self._relay, daemon=True)
@@ -250,7 +252,7 @@ class StudentProcess:
         self.proc: subprocess.Popen[bytes] | None = None
         children.append(self)
         self.proc = subprocess.Popen(_student_command(started, endpoint, seconds),
-                                     start_new_session=True)
+                                     env=child_env(dict(os.environ)), start_new_session=True)
 
     def wait(self) -> int:
         assert self.proc is not None

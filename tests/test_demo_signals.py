@@ -125,7 +125,10 @@ class Demo:
 def assert_all_stopped(demo: Demo, pids: set[int], rc: int, timeout: float = 90.0) -> None:
     exit_status = demo.proc.wait(timeout=timeout)
     end = time.monotonic() + 10.0
-    while any(alive(p) for p in pids) and time.monotonic() < end:
+    # A process whose main thread has exited reads as a zombie while its other threads
+    # still close their sockets: wait for the ports as well.
+    while time.monotonic() < end and (any(alive(p) for p in pids) or not (
+            port_is_free(demo.http_port) and port_is_free(demo.zenoh_port))):
         time.sleep(0.2)
     left = [p for p in pids if alive(p)]
     assert not left, f"still running after the demo stopped: {left}\n{demo.output()[-4000:]}"
@@ -159,5 +162,22 @@ def test_ctrl_c_while_the_server_starts_stops_it(tmp_path):
         demo.proc.send_signal(signal.SIGINT)
         assert_all_stopped(demo, pids, 128 + signal.SIGINT)
         assert "Traceback" not in demo.output()
+    finally:
+        demo.kill_all()
+
+
+def test_sigkill_of_the_demo_mid_attempt_still_stops_server_and_student(tmp_path):
+    # No handler of the demo runs on SIGKILL: the kernel's parent-death signal sends its
+    # children SIGTERM, their own clean stop (the children hold their ports otherwise).
+    demo = Demo(tmp_path)
+    try:
+        demo.wait_for("the simulated student dispenses", timeout=800)
+        pids = demo.wait_for_children(2)
+        time.sleep(2.0)
+        demo.proc.kill()
+        assert_all_stopped(demo, pids, -signal.SIGKILL)
+        with sqlite3.connect(demo.data_dir / "fillsim.sqlite3") as db:
+            rows = db.execute("SELECT status, end_reason FROM attempts").fetchall()
+        assert rows == [("interrupted", "server stopped before the attempt ended")], rows
     finally:
         demo.kill_all()

@@ -154,7 +154,8 @@ def format_status(s: dict[str, Any]) -> str:
         s["watchdog"],
     ]
     if not s["connected"]:
-        parts.append("link down, reconnecting")
+        # before the first answer nothing went down: the link is still being made
+        parts.append("connecting" if age is None else "link down, reconnecting")
     if s["refused"]:
         parts.append(f"refused {s['refused']}")
     if s["server_refusals"]:

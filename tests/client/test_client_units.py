@@ -335,12 +335,16 @@ def test_status_line_formats_before_and_after_the_first_update():
               "missed": 0, "refused": 2, "server_refusals": 0, "paused": False,
               "ended": False, "passivity_activations": 0}
     line = format_status(status)
-    assert "1000 Hz" in line and "NO SERVER" in line and "reconnecting" in line
+    assert "1000 Hz" in line and "NO SERVER" in line and "connecting" in line
+    assert "link down" not in line  # no answer yet: nothing went down
     assert "refused 2" in line
     status.update(rtt_ms=1.25, update_age_ms=3.0, force_n=1.5, watchdog="ok", connected=True)
     line = format_status(status)
     assert "rtt   1.2 ms" in line or "rtt   1.3 ms" in line
     assert "F  1.50 N" in line and "age    3.0 ms" in line
+    assert "connecting" not in line
+    status.update(update_age_ms=250.0, watchdog="NO SERVER: force off", connected=False)
+    assert "link down, reconnecting" in format_status(status)
 
 
 def test_server_pace_follows_the_answer_rate():

@@ -79,11 +79,13 @@ def test_passwords_never_stored_or_logged_in_clear(tmp_path):
         served.login("bob", new)
         with pytest.raises(httpx.HTTPStatusError):
             served.login("bob", students["bob"].password)
-        # A lab PC's client logs in with FILLSIM_PASSWORD and starts its own attempt.
+        # A lab PC's client logs in with FILLSIM_PASSWORD, starts its own attempt and
+        # holds the tool for 3 s (the one-keyframe trajectory repeated: it would end at
+        # once, before the server's first answer, and the client exit 4 for that).
         proc = subprocess.run(
             [sys.executable, "-m", "fillsim.cli", "client", "--device", "sim", "--hub",
              served.base, "--user", "alice", "--exercise", "box_practice", "--seconds", "3",
-             "--no-realtime", "--trajectory", "hold"],
+             "--no-realtime", "--trajectory", "hold", "--loop"],
             env={**os.environ, "FILLSIM_PASSWORD": students["alice"].password,
                  "PYTHONUNBUFFERED": "1"},
             capture_output=True, text=True, timeout=240)

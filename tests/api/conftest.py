@@ -7,6 +7,7 @@ import socket
 import threading
 import time
 from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import httpx
@@ -117,3 +118,22 @@ def worker(hub: Hub) -> Iterator[FakeWorker]:
     yield fake
     fake.close()
     session.close()
+
+
+@contextmanager
+def own_lab(tmp_path, lab: str, worker_id: str, **worker_options) -> Iterator[
+        tuple[Hub, FakeWorker]]:
+    """A hub of its own (populated) with one fake worker, for tests whose changes (revoked
+    tokens, live sessions, a full worker) must not leak into the package's shared hub."""
+    hub, server, thread = start_hub(tmp_path, lab)
+    populate(hub)
+    session = open_session("peer", connect=[hub.zenoh_endpoint])
+    fake = FakeWorker(session, lab, worker_id, **worker_options).start()
+    try:
+        assert hub.app.state.hub.directory.wait_for_workers(1, timeout_s=15), "worker not seen"
+        yield hub, fake
+    finally:
+        fake.close()
+        session.close()
+        server.should_exit = True
+        thread.join(15)

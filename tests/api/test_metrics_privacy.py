@@ -8,24 +8,13 @@ import time
 import httpx
 import pytest
 
-from fillsim.zenoh_session import open_session
-
-from .conftest import populate, start_hub
-from .fake_worker import FakeWorker
+from .conftest import own_lab
 
 
 @pytest.fixture(scope="module")
 def lab(tmp_path_factory):
-    hub, server, thread = start_hub(tmp_path_factory.mktemp("metrics"), "metricslab")
-    populate(hub)
-    z = open_session("peer", connect=[hub.zenoh_endpoint])
-    fake = FakeWorker(z, "metricslab", "w-m").start()
-    assert hub.app.state.hub.directory.wait_for_workers(1, timeout_s=15)
-    yield hub
-    fake.close()
-    z.close()
-    server.should_exit = True
-    thread.join(15)
+    with own_lab(tmp_path_factory.mktemp("metrics"), "metricslab", "w-m") as (hub, _):
+        yield hub
 
 
 def test_anonymous_scrape_names_no_session(lab):

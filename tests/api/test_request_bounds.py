@@ -12,29 +12,19 @@ from fillsim.schemas.control import ReplayEvent, SessionCommand
 from fillsim.server.hub.replay import build_spec
 from pydantic import ValidationError
 
-from fillsim.zenoh_session import open_session
-
-from .conftest import populate, start_hub
-from .fake_worker import FakeWorker
+from .conftest import own_lab
 
 
 @pytest.fixture(scope="module")
 def lab(tmp_path_factory):
-    hub, server, thread = start_hub(tmp_path_factory.mktemp("bounds"), "boundslab")
-    populate(hub)
-    z = open_session("peer", connect=[hub.zenoh_endpoint])
-    fake = FakeWorker(z, "boundslab", "w-b").start()
-    assert hub.app.state.hub.directory.wait_for_workers(1, timeout_s=15)
-    with hub.client("alice") as c:
-        r = c.post("/api/sessions", json={"exercise": "box_practice"})
-        assert r.status_code == 201, r.text
-    yield hub, r.json()["session_id"], fake
-    with hub.client("alice") as c:
-        c.post(f"/api/sessions/{r.json()['session_id']}/end")
-    fake.close()
-    z.close()
-    server.should_exit = True
-    thread.join(15)
+    with own_lab(tmp_path_factory.mktemp("bounds"), "boundslab", "w-b") as (hub, fake):
+        with hub.client("alice") as c:
+            r = c.post("/api/sessions", json={"exercise": "box_practice"})
+            assert r.status_code == 201, r.text
+        sid = r.json()["session_id"]
+        yield hub, sid, fake
+        with hub.client("alice") as c:
+            c.post(f"/api/sessions/{sid}/end")
 
 
 def _cures(hub, sid: str) -> int:

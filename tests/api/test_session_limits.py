@@ -8,26 +8,16 @@ import threading
 import httpx
 import pytest
 
-from fillsim.zenoh_session import open_session
-
-from .conftest import populate, start_hub
-from .fake_worker import FakeWorker
+from .conftest import own_lab
 
 SLOTS = 8  # the lab of the QA report: one worker of 8 sessions
 
 
 @pytest.fixture(scope="module")
 def lab(tmp_path_factory):
-    hub, server, thread = start_hub(tmp_path_factory.mktemp("limits"), "limitlab")
-    populate(hub)
-    z = open_session("peer", connect=[hub.zenoh_endpoint])
-    fake = FakeWorker(z, "limitlab", "w-8", max_sessions=SLOTS).start()
-    assert hub.app.state.hub.directory.wait_for_workers(1, timeout_s=15)
-    yield hub
-    fake.close()
-    z.close()
-    server.should_exit = True
-    thread.join(15)
+    with own_lab(tmp_path_factory.mktemp("limits"), "limitlab", "w-8",
+                 max_sessions=SLOTS) as (hub, _):
+        yield hub
 
 
 def _live_of(hub, who: str) -> list[str]:

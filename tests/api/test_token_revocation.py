@@ -13,24 +13,13 @@ from fillsim.server.api.routes import live as live_routes
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
-from fillsim.zenoh_session import open_session
-
-from .conftest import PASSWORD, populate, start_hub
-from .fake_worker import FakeWorker
+from .conftest import PASSWORD, own_lab
 
 
 @pytest.fixture(scope="module")
 def lab(tmp_path_factory):
-    hub, server, thread = start_hub(tmp_path_factory.mktemp("revoke"), "revokelab")
-    populate(hub)
-    z = open_session("peer", connect=[hub.zenoh_endpoint])
-    fake = FakeWorker(z, "revokelab", "w-r").start()
-    assert hub.app.state.hub.directory.wait_for_workers(1, timeout_s=15)
-    yield hub
-    fake.close()
-    z.close()
-    server.should_exit = True
-    thread.join(15)
+    with own_lab(tmp_path_factory.mktemp("revoke"), "revokelab", "w-r") as (hub, _):
+        yield hub
 
 
 def _me(hub, token: str) -> int:

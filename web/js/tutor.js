@@ -84,18 +84,27 @@ async function refreshAssignments() {
   }
 }
 
+// The rate spans at least this much wall-clock time: over a single poll interval the
+// page's clock (when a reply arrived) and the worker's count (when it was taken) disagree
+// by the reply's delay, and one late reply doubled the figure.
+const RATE_WINDOW_MS = 4000;
+
 /**
- * Poses per second of wall-clock time since the previous poll of this card. The worker
- * counts poses but its clock is simulated time, which runs slower than real time on a
- * slow worker (a CPU): dividing by it overstated the client's rate several times.
- * `last` keeps {poses, at} between calls; null until two polls have been seen.
+ * Poses per second of wall-clock time over the last RATE_WINDOW_MS or more of this card's
+ * polls. The worker counts poses but its clock is simulated time, which runs slower than
+ * real time on a slow worker (a CPU): dividing by it overstated the client's rate several
+ * times. `samples` keeps [{poses, at}] between calls; null until they span a second.
  */
-function poseRate(last, posesReceived, nowMs) {
+function poseRate(samples, posesReceived, nowMs) {
   if (!Number.isFinite(posesReceived)) return null;
-  const { poses, at } = last;
-  last.poses = posesReceived; last.at = nowMs;
-  if (poses === undefined || posesReceived < poses || nowMs <= at) return null;
-  return ((posesReceived - poses) * 1000) / (nowMs - at);
+  const newest = samples[samples.length - 1];
+  if (newest && (posesReceived < newest.poses || nowMs <= newest.at)) samples.length = 0;
+  samples.push({ poses: posesReceived, at: nowMs });
+  // keep one sample at least the window old as the base, none older
+  while (samples.length > 2 && nowMs - samples[1].at >= RATE_WINDOW_MS) samples.shift();
+  const base = samples[0];
+  if (nowMs - base.at < 1000) return null;
+  return ((posesReceived - base.poses) * 1000) / (nowMs - base.at);
 }
 
 function health(state, frameAge, rate) {
@@ -140,7 +149,7 @@ async function refreshSessions(thumbs, cards) {
     if (!c) {
       const el = makeCard(a);
       $("#sessions").appendChild(el);
-      c = { el, attempt: a, lastFrameAt: performance.now(), frame: null, poses: {} };
+      c = { el, attempt: a, lastFrameAt: performance.now(), frame: null, poses: [] };
       cards.set(a.session_id, c);
       thumbs?.add(a.session_id, el.querySelector("canvas"), {
         onFrame: (f) => { c.frame = f; c.lastFrameAt = performance.now(); },

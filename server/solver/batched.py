@@ -47,6 +47,7 @@ _SLOT_ARRAYS: dict[str, type] = {
     "static_rho": wp.float32,  # WALL rows: the epoch's poly6 sum over walls (unnormalised)
     "nnbr": wp.int32,  # entries in the list (> max_neighbours: overflowed)
     "list_bonds": wp.int32,  # 1: the list's entries hold the last bond states (LIST_BONDED)
+    "fast": wp.int32,  # 1: moved over skin/2 since the epoch (until the next: state too)
 }
 _BOND_ARRAYS = ("bonds0", "bonds1")
 
@@ -90,6 +91,11 @@ class _Scene:
     @property
     def ncells(self) -> int:
         return self.dims[0] * self.dims[1] * self.dims[2]
+
+
+def _bit_words(capacity: int) -> int:
+    """32-bit words of a scene's fast bits."""
+    return (capacity + 31) // 32
 
 
 def _as(a, shape, dtype, name: str) -> np.ndarray:
@@ -157,6 +163,7 @@ class BatchedSolver:
         self._substeps_done = 0
         self._steps_since_check = 0
         self._graphs: dict[int, object] = {}
+        self._conditional_sort = self.device.is_cuda  # until a capture shows it can't
         self._total = 0
         self._arrays: dict[str, wp.array] = {}
         self._alloc_layout([])
@@ -201,9 +208,13 @@ class BatchedSolver:
             dtype=wp.int32,
             device=dev,
         )
-        # fast particles (scratch, from positions every substep): flags, and the cells
-        # within r_search of one, whose particles walk the grid instead of their lists
-        new["fast"] = wp.zeros(n, dtype=wp.int32, device=dev)
+        # fast particles (scratch, every substep): a bit per slot, and the cells within
+        # r_search of one, whose particles also visit the fast ones
+        words = sum(_bit_words(sc.capacity) for sc in order)
+        new["fast_bits"] = wp.zeros(max(words, 1), dtype=wp.uint32, device=dev)
+        # 1: the next substep sorts the grid (some scene rebuilds); a new layout's grid is
+        # empty, so its first substep sorts (the kept scenes at their epoch positions)
+        new["sort_now"] = wp.ones(1, dtype=wp.int32, device=dev)
         new["keys"] = wp.zeros(2 * n, dtype=wp.int32, device=dev)
         new["order"] = wp.zeros(2 * n, dtype=wp.int32, device=dev)
         # first[c]: sorted position of cell c's first particle = exclusive scan of counts
@@ -250,6 +261,7 @@ class BatchedSolver:
         params = []
         tool_start = [0]
         tool_slots: list[np.ndarray] = []
+        bit_offset = 0
         for sc in order:
             p = K.SceneParams()
             p.h = sc.h
@@ -260,6 +272,10 @@ class BatchedSolver:
             skin = self.neighbour_skin * r_s
             p.r2_list = (r_s + skin) ** 2
             p.half_skin2 = (0.5 * skin) ** 2
+            p.r_fast_h = sc.h + 0.5 * skin
+            p.r2_fast_h = p.r_fast_h ** 2
+            p.r_fast_s = r_s + 0.5 * skin
+            p.r2_fast_s = p.r_fast_s ** 2
             p.adh_a = sc.a
             p.adh_b = sc.b
             p.inv_q = 1.0 / (sc.b - sc.a)
@@ -277,6 +293,9 @@ class BatchedSolver:
             p.cell_offset = sc.cell_offset
             p.slot_offset = sc.offset
             p.slot_end = sc.offset + sc.capacity
+            p.bit_offset = bit_offset
+            p.bit_words = _bit_words(sc.capacity)
+            bit_offset += p.bit_words
             p.contain = 1 if sc.contain else 0
             p.lo = wp.vec3(*sc.lo.tolist())
             p.hi = wp.vec3(*sc.hi.tolist())
@@ -306,8 +325,7 @@ class BatchedSolver:
         )
         self._graphs.clear()
         self._ops: dict[int, list] = {}  # recorded launches per bond-buffer parity
-        self._stale_view = a["stale"].numpy() if not dev.is_cuda else None
-        self._fast_view = a["fast"].numpy() if not dev.is_cuda else None
+        self._sort_view = a["sort_now"].numpy() if not dev.is_cuda else None
         self._poses_dirty = True
         self._upload_poses()
 
@@ -636,6 +654,26 @@ class BatchedSolver:
             return wp.launch(tiled, dim=(T, lanes), inputs=[lanes, *inputs], device=dev,
                              block_dim=lanes, record_cmd=True).launch
 
+        sort_keys = rec(K.sort_keys, T, [
+            a["x"], a["x_built"], a["kind"], a["scene"], a["params"], a["stale"], a["nfast"],
+            self._sentinel, a["keys"], a["order"], a["counts"]])
+
+        def sort_body() -> None:
+            sort_keys()
+            wp.utils.radix_sort_pairs(a["keys"], a["order"], T, 0, self._key_bits)
+            wp.utils.array_scan(a["counts"], a["first"], inclusive=False)
+
+        def sort_grid() -> None:
+            # the grid sort only when some scene rebuilds (sort_now, set by grid_keys): on
+            # CUDA a conditional graph node, on CPU a look at the flag in host memory
+            if dev.is_cuda:
+                if self._conditional_sort:
+                    wp.capture_if(a["sort_now"], on_true=sort_body)
+                else:
+                    sort_body()
+            elif self._sort_view[0]:
+                sort_body()
+
         for k in range(self.substeps):
             g = parity + k
             bp, np_ = a[_BOND_ARRAYS[g % 2]], a["nb0" if g % 2 == 0 else "nb1"]
@@ -644,30 +682,27 @@ class BatchedSolver:
             ops.append(rec(K.grid_keys, T, [
                 a["x"], a["v"], a["x_local"], a["x_built"], a["kind"], a["scene"], a["params"],
                 a["pose_from_p"], a["pose_from_q"], a["pose_to_p"], a["pose_to_q"], alpha,
-                1.0 / dt, mn, a["nnbr"], self._sentinel, a["keys"], a["order"], a["counts"],
-                a["stale"], a["fast"], a["nfast"], a["near_fast"]]))
-            ops.append(self._sort_grid)
+                1.0 / dt, mn, a["nnbr"], a["stale"], a["fast"], a["nfast"], a["near_fast"],
+                a["fast_bits"], a["sort_now"]]))
+            ops.append(sort_grid)
             ops.append(rec_pass(K.density_pressure, K.density_pressure_tiled, [
                 a["x"], a["kind"], a["mass"], a["rest_density"], a["k_pressure"], a["scene"],
                 a["params"], a["order"], a["first"], a["stale"], a["fast"], a["nfast"],
-                a["near_fast"], mn, a["nbr"], a["nnbr"], a["x_built"], a["static_rho"], a["rho"],
-                a["volume"], a["pressure"]]))
+                a["near_fast"], a["fast_bits"], mn, a["nbr"], a["nnbr"], a["x_built"],
+                a["static_rho"], a["rho"], a["volume"], a["pressure"]]))
             ops.append(rec_pass(K.forces, K.forces_tiled, rows=(self._threads,), inputs=[
                 a["x"], a["v"], a["kind"], a["mass"], a["k_adhesion"], a["viscosity"], a["rho"],
                 a["volume"], a["pressure"], a["scene"], a["params"], a["order"], a["first"],
-                a["stale"], a["fast"], a["nfast"], a["near_fast"], mn, a["nbr"],
+                a["stale"], a["fast"], a["nfast"], a["near_fast"], a["fast_bits"], mn, a["nbr"],
                 a["nnbr"], a["list_bonds"], self.max_bonds, bp, np_, bn, nn, a["overflow"],
                 a["accel"], a["tool_f"], a["flags"]]))
             ops.append(rec(K.finish_substep, finish_threads, [
                 T, a["x"], a["v"], a["accel"], a["kind"], a["scene"], a["params"], dt, semi,
                 a["tool_start"], a["tool_slots"], a["tool_f"], a["pose_from_p"], a["pose_to_p"],
                 alpha, 1.0 / self.substeps, 1 if k == 0 else 0, a["force_out"], a["torque_out"],
-                a["bad"], a["stale"], a["nfast"], a["counts"], a["near_fast"], finish_threads]))
+                a["bad"], a["stale"], a["nfast"], a["counts"], a["near_fast"], a["fast_bits"],
+                a["sort_now"], finish_threads]))
         return ops
-
-    def _any_fast(self) -> bool:
-        # CPU only: the flags are read in place (no copy); a CUDA graph runs every op.
-        return self.device.is_cuda or bool(self._fast_view.any())
 
     def _host_threads(self, requested: int | None) -> int:
         """Host threads sharing the density and force passes: CPU serial kernels only
@@ -716,15 +751,6 @@ class BatchedSolver:
     def _tile_lanes(self) -> int:
         return self._lanes
 
-    def _sort_grid(self) -> None:
-        """Sort slots by cell and scan the cell starts: only rebuilding scenes and fast
-        particles walk the grid, so on CPU a substep with neither skips it."""
-        if not self._any_fast() and not self._stale_view.any():
-            return
-        a = self._arrays
-        wp.utils.radix_sort_pairs(a["keys"], a["order"], self._total, 0, self._key_bits)
-        wp.utils.array_scan(a["counts"], a["first"], inclusive=False)
-
     def _capture(self, parity: int, ops: list):
         dev = self.device
         for mod in (K,):
@@ -737,9 +763,19 @@ class BatchedSolver:
         scratch_c = wp.zeros_like(self._arrays["counts"])
         wp.utils.array_scan(scratch_c, wp.zeros_like(scratch_c), inclusive=False)
         wp.synchronize_device(dev)
-        with wp.ScopedCapture(device=dev) as cap:
-            for op in ops:
-                op()
+        try:
+            with wp.ScopedCapture(device=dev) as cap:
+                for op in ops:
+                    op()
+        except Exception as exc:
+            if not self._conditional_sort:
+                raise
+            # conditional graph nodes need CUDA 12.4+ (driver and Warp's runtime): sort
+            # every substep instead, same results (the grid holds epoch positions)
+            warnings.warn(f"no conditional CUDA graph node ({exc}); the grid sort runs "
+                          "every substep", RuntimeWarning, stacklevel=2)
+            self._conditional_sort = False
+            return self._capture(parity, ops)
         return cap.graph
 
     def _mark_stale(self, sc: _Scene) -> None:

@@ -51,6 +51,12 @@ class SceneParams:
     r2_search: float
     r2_list: float  # (r_search + skin)^2: neighbour lists hold pairs within this, m^2
     half_skin2: float  # (skin / 2)^2: a list stays valid while no particle moved further, m^2
+    # A fast particle's grid walks reach r + skin/2: the grid holds each particle at its
+    # epoch position (x_built), which a non-fast one is within skin/2 of.
+    r_fast_h: float  # h + skin/2 (density), m
+    r2_fast_h: float
+    r_fast_s: float  # r_search + skin/2 (forces), m
+    r2_fast_s: float
     adh_a: float  # A, m
     adh_b: float  # B, m
     inv_q: float  # 1/(B-A)
@@ -70,6 +76,8 @@ class SceneParams:
     cell_offset: int  # first global cell id of this scene
     slot_offset: int  # first global slot of this scene
     slot_end: int  # one past its last slot
+    bit_offset: int  # first word of this scene's fast-particle bits (a bit per slot)
+    bit_words: int
     contain: int  # 1: clamp FILLING into [lo, hi]
     lo: wp.vec3
     hi: wp.vec3
@@ -216,28 +224,26 @@ def grid_keys(
     inv_dt: float,
     max_neighbours: int,
     nnbr: wp.array[wp.int32],
-    sentinel: int,
-    keys: wp.array[wp.int32],
-    vals: wp.array[wp.int32],
-    counts: wp.array[wp.int32],
     stale: wp.array[wp.int32],
     fast: wp.array[wp.int32],
     nfast: wp.array[wp.int32],
     near_fast: wp.array[wp.int32],
+    fast_bits: wp.array[wp.uint32],
+    sort_now: wp.array[wp.int32],
 ):
     # First launch of a substep, one thread per slot: place TOOL particles from the pose;
     # flag the particle FAST once it has moved more than half the skin since its scene's
-    # lists were built (it and every particle within r_search of it then walk the grid
-    # instead of using their lists: it marks the cells its search ball reaches), flag the
-    # scene stale if its list overflowed; then the cell key (EMPTY: sentinel, sorts last)
-    # and the per-cell population. Integer atomics and idempotent flag stores give the
-    # same result in any thread order: deterministic.
+    # lists were built, and keep it fast until the next epoch (a skipped list entry's bond
+    # bit is then never read again). A fast particle sets its bit in the scene's fast bits
+    # (how the others find it: the grid holds epoch positions) and marks the cells its
+    # search ball reaches (a particle there may have it within r_search without having it
+    # in its list); a scene whose list overflowed is flagged stale. A scene that will
+    # rebuild (stale, or too many fast) asks for the grid sort (sort_now). Integer atomics
+    # and idempotent stores give the same result in any thread order: deterministic.
     i = wp.tid()
-    vals[i] = i
-    fast[i] = 0
     ki = kind[i]
     if ki == KIND_EMPTY:
-        keys[i] = sentinel
+        fast[i] = 0
         return
     s = scene[i]
     p = params[s]
@@ -250,16 +256,18 @@ def grid_keys(
         xi = xn
         x[i] = xn
     d = xi - x_built[i]
-    if wp.dot(d, d) > p.half_skin2:
+    if fast[i] == 1 or wp.dot(d, d) > p.half_skin2:
         fast[i] = 1
-        wp.atomic_add(nfast, s, 1)
+        local = i - p.slot_offset
+        wp.atomic_or(fast_bits, p.bit_offset + local // 32,
+                     wp.uint32(1) << wp.uint32(local % 32))
+        if (wp.atomic_add(nfast, s, 1) + 1) * FAST_SHARE > p.slot_end - p.slot_offset:
+            sort_now[0] = 1
         mark_cells_near(p, xi, near_fast)
     if nnbr[i] > max_neighbours:
         stale[s] = 1
-    c = cell_coords(p, xi)
-    key = p.cell_offset + c[0] + p.nx * (c[1] + p.ny * c[2])
-    keys[i] = key
-    wp.atomic_add(counts, key, 1)
+    if stale[s] == 1:
+        sort_now[0] = 1
 
 
 @wp.func
@@ -272,38 +280,95 @@ def scene_rebuilds(p: SceneParams, s: int, stale: wp.array[wp.int32],
 
 
 @wp.func
-def walks_grid(p: SceneParams, i: int, xi: wp.vec3, fast: wp.array[wp.int32],
-               near_fast: wp.array[wp.int32]) -> int:
-    # Outside an epoch a particle uses its list unless it is fast or near a fast one.
+def near_fast_cell(p: SceneParams, xi: wp.vec3, near_fast: wp.array[wp.int32]) -> int:
+    # 1: a fast particle's search ball reaches this particle's cell (marked by grid_keys)
     c = cell_coords(p, xi)
-    if fast[i] == 1 or near_fast[p.cell_offset + c[0] + p.nx * (c[1] + p.ny * c[2])] == 1:
-        return 1
-    return 0
+    return near_fast[p.cell_offset + c[0] + p.nx * (c[1] + p.ny * c[2])]
 
 
 @wp.func
-def walk_density(
-    i: int,
+def fast_slot(p: SceneParams, w: int, low: wp.uint32) -> int:
+    # The slot of the lowest set bit `low` of fast-bits word w
+    return p.slot_offset + w * 32 + wp.bit_count(low - wp.uint32(1))
+
+
+@wp.kernel
+def sort_keys(
+    x: wp.array[wp.vec3],
+    x_built: wp.array[wp.vec3],
+    kind: wp.array[wp.int32],
+    scene: wp.array[wp.int32],
+    params: wp.array[SceneParams],
+    stale: wp.array[wp.int32],
+    nfast: wp.array[wp.int32],
+    sentinel: int,
+    keys: wp.array[wp.int32],
+    vals: wp.array[wp.int32],
+    counts: wp.array[wp.int32],
+):
+    # Cell keys of a grid sort, which runs only when some scene rebuilds: a rebuilding
+    # scene is binned at its current positions (its new epoch), the others at their epoch
+    # positions, so their grid stays what it was whenever the sort runs (their walks visit
+    # the same particles in the same order whether they run alone or batched). EMPTY:
+    # sentinel, sorts last.
+    i = wp.tid()
+    vals[i] = i
+    if kind[i] == KIND_EMPTY:
+        keys[i] = sentinel
+        return
+    s = scene[i]
+    p = params[s]
+    xi = x_built[i]
+    if scene_rebuilds(p, s, stale, nfast) == 1:
+        xi = x[i]
+    c = cell_coords(p, xi)
+    key = p.cell_offset + c[0] + p.nx * (c[1] + p.ny * c[2])
+    keys[i] = key
+    wp.atomic_add(counts, key, 1)
+
+
+@wp.func
+def fast_walk_density(
     xi: wp.vec3,
     p: SceneParams,
     x: wp.array[wp.vec3],
     mass: wp.array[float],
     order: wp.array[wp.int32],
     first: wp.array[wp.int32],
+    fast: wp.array[wp.int32],
 ) -> float:
-    # Eqn 6 over the grid (self included), for particles that cannot trust their list.
-    wb = walk_bounds(p, xi, p.h)
+    # Eqn 6 of a fast particle over the non-fast ones: the grid bins them at their epoch
+    # positions, each within skin/2 of where it is now, so a walk reaching h + skin/2 finds
+    # every one within h. The fast ones (self included) come from the fast bits.
+    wb = walk_bounds(p, xi, p.r_fast_h)
     acc = float(0.0)
     for z in range(wb[2], wb[3] + 1):
         for y in range(wb[0], wb[1] + 1):
-            rng = row_range(p, xi, y, z, p.h2, first)
+            rng = row_range(p, xi, y, z, p.r2_fast_h, first)
             for q in range(rng[0], rng[1]):
                 j = order[q]
-                d = xi - x[j]
-                r2 = wp.dot(d, d)
-                if r2 < p.h2:
-                    w = p.h2 - r2
-                    acc += mass[j] * w * w * w
+                if fast[j] == 0:
+                    d = xi - x[j]
+                    r2 = wp.dot(d, d)
+                    if r2 < p.h2:
+                        w = p.h2 - r2
+                        acc += mass[j] * w * w * w
+    return acc
+
+
+@wp.func
+def fast_bits_density(xi: wp.vec3, p: SceneParams, x: wp.array[wp.vec3],
+                      mass: wp.array[float], fast_bits: wp.array[wp.uint32], w0: int,
+                      w_step: int, start: float) -> float:
+    # Eqn 6 terms of the scene's fast particles in slot order (words w0, w0 + w_step, ...):
+    # self included when this particle is fast.
+    acc = start
+    for w in range(w0, p.bit_words, w_step):
+        bits = fast_bits[p.bit_offset + w]
+        while bits != wp.uint32(0):
+            low = bits & (wp.uint32(0) - bits)
+            bits = bits ^ low
+            acc += list_poly6(p, xi, x, mass, fast_slot(p, w, low))
     return acc
 
 
@@ -374,13 +439,20 @@ def list_density(
     nbr: wp.array[wp.int32],
     count: int,
     start: float,
+    fast: wp.array[wp.int32],
+    skip_fast: int,
 ) -> float:
     # Eqn 6 over a valid epoch list: start (self, or a wall's static sum), then the list
-    # in its recorded order.
+    # in its recorded order; near a fast particle without the fast entries (those come
+    # from the fast bits, wherever they are now).
     acc = start
     base = i * max_neighbours
     for k in range(count):
-        acc += list_poly6(p, xi, x, mass, p.slot_offset + (nbr[base + k] & LIST_SLOT_MASK))
+        j = p.slot_offset + (nbr[base + k] & LIST_SLOT_MASK)
+        if skip_fast == 0:
+            acc += list_poly6(p, xi, x, mass, j)
+        elif fast[j] == 0:
+            acc += list_poly6(p, xi, x, mass, j)
     return acc
 
 
@@ -420,6 +492,7 @@ def particle_density(
     fast: wp.array[wp.int32],
     nfast: wp.array[wp.int32],
     near_fast: wp.array[wp.int32],
+    fast_bits: wp.array[wp.uint32],
     max_neighbours: int,
     nbr: wp.array[wp.int32],
     nnbr: wp.array[wp.int32],
@@ -450,11 +523,16 @@ def particle_density(
         static_rho[i] = static_sum
         nnbr[i] = count  # > max_neighbours: overflowed, forces walk the grid
         x_built[i] = xi  # a fast particle stays fast until the next epoch
-    elif walks_grid(p, i, xi, fast, near_fast) == 1:
-        acc = walk_density(i, xi, p, x, mass, order, first)
+        fast[i] = 0  # a new epoch: moved nowhere since
+    elif fast[i] == 1:
+        acc = fast_bits_density(xi, p, x, mass, fast_bits, 0, 1,
+                                fast_walk_density(xi, p, x, mass, order, first, fast))
     else:
+        near = near_fast_cell(p, xi, near_fast)
         acc = list_density(i, xi, p, x, mass, max_neighbours, nbr, nnbr[i],
-                           list_start(i, p, kind, mass, static_rho))
+                           list_start(i, p, kind, mass, static_rho), fast, near)
+        if near == 1:
+            acc = fast_bits_density(xi, p, x, mass, fast_bits, 0, 1, acc)
     store_density(i, acc * p.c_poly6, mass, rest_density, k_pressure, rho, volume, pressure)
 
 
@@ -475,6 +553,7 @@ def density_pressure(
     fast: wp.array[wp.int32],
     nfast: wp.array[wp.int32],
     near_fast: wp.array[wp.int32],
+    fast_bits: wp.array[wp.uint32],
     max_neighbours: int,
     nbr: wp.array[wp.int32],
     nnbr: wp.array[wp.int32],
@@ -487,8 +566,8 @@ def density_pressure(
     # CPU: `threads` launches share the sorted slots, interleaved (thread, thread + threads,
     # ...), each on its own host thread; CUDA: one launch (0, 1).
     particle_density(order[thread + threads * wp.tid()], x, kind, mass, rest_density,
-        k_pressure, scene, params, order, first, stale, fast, nfast, near_fast, max_neighbours,
-        nbr, nnbr, x_built, static_rho, rho, volume, pressure)
+        k_pressure, scene, params, order, first, stale, fast, nfast, near_fast, fast_bits,
+        max_neighbours, nbr, nnbr, x_built, static_rho, rho, volume, pressure)
 
 
 
@@ -696,6 +775,7 @@ def particle_forces(
     fast: wp.array[wp.int32],
     nfast: wp.array[wp.int32],
     near_fast: wp.array[wp.int32],
+    fast_bits: wp.array[wp.uint32],
     max_neighbours: int,
     nbr: wp.array[wp.int32],
     nnbr: wp.array[wp.int32],
@@ -711,8 +791,10 @@ def particle_forces(
     tool_force: wp.array[wp.vec3],
     flags: wp.array[wp.int32],
 ):
-    # Visits neighbours as the density pass does: the epoch list, or the grid when the
-    # list overflowed or the particle is fast or near a fast one.
+    # Visits neighbours as the density pass does: a rebuilding scene its new lists (the grid
+    # where a list overflowed); a fast particle the non-fast ones in the epoch grid and the
+    # fast ones from the fast bits; the others their lists, near a fast particle without
+    # the fast entries and with the fast bits. Bonds are recorded in visit order.
     ki = kind[i]
     if ki != KIND_FILLING and ki != KIND_TOOL:
         return
@@ -730,35 +812,46 @@ def particle_forces(
     dropped = int(0)
     base = i * max_bonds
     count = nnbr[i]
-    use_list = count <= max_neighbours
     rebuilding = scene_rebuilds(p, s, stale, nfast)
-    if use_list and rebuilding == 0:
-        use_list = walks_grid(p, i, xi, fast, near_fast) == 0
+    fast_i = int(0)
+    near = int(0)
+    if rebuilding == 0:
+        fast_i = fast[i]
+        if fast_i == 0:
+            near = near_fast_cell(p, xi, near_fast)
+    use_list = fast_i == 0 and count <= max_neighbours
     cached = list_bonds[i] == 1 and use_list and rebuilding == 0
     if use_list:
         nbase = i * max_neighbours
         for k in range(count):
             e = nbr[nbase + k]
             j = p.slot_offset + (e & LIST_SLOT_MASK)
-            df, touch, on = pair_terms(i, j, ki, xi, vi, pi, mui, kai, local_i, p, x, v,
-                                       kind, mass, k_adhesion, viscosity, volume, pressure,
-                                       max_bonds, bonds_prev, nbonds_prev,
-                                       entry_bond(e, cached))
-            f += df
-            touching = touching | touch
-            update_entry(nbr, nbase + k, e, on == 1 and nb < max_bonds)
-            nb, dropped = record_bond(j, on, p, base, max_bonds, nb, dropped, bonds_next)
+            if near == 0 or fast[j] == 0:
+                df, touch, on = pair_terms(i, j, ki, xi, vi, pi, mui, kai, local_i, p, x, v,
+                                           kind, mass, k_adhesion, viscosity, volume,
+                                           pressure, max_bonds, bonds_prev, nbonds_prev,
+                                           entry_bond(e, cached))
+                f += df
+                touching = touching | touch
+                update_entry(nbr, nbase + k, e, on == 1 and nb < max_bonds)
+                nb, dropped = record_bond(j, on, p, base, max_bonds, nb, dropped, bonds_next)
         list_bonds[i] = 1
     else:
         list_bonds[i] = 0
-        # grid walk: the list overflowed (strong compression) or may miss a fast particle
-        wb = walk_bounds(p, xi, p.r_search)
+        # grid walk: a fast particle (epoch grid, reach r_search + skin/2, fast ones
+        # skipped), or a list that overflowed in a rebuilding scene (fresh grid)
+        r_walk = p.r_search
+        r2_walk = p.r2_search
+        if fast_i == 1:
+            r_walk = p.r_fast_s
+            r2_walk = p.r2_fast_s
+        wb = walk_bounds(p, xi, r_walk)
         for z in range(wb[2], wb[3] + 1):
             for y in range(wb[0], wb[1] + 1):
-                rng = row_range(p, xi, y, z, p.r2_search, first)
+                rng = row_range(p, xi, y, z, r2_walk, first)
                 for q in range(rng[0], rng[1]):
                     j = order[q]
-                    if j != i:
+                    if j != i and (fast_i == 0 or fast[j] == 0):
                         df, touch, on = pair_terms(i, j, ki, xi, vi, pi, mui, kai, local_i, p,
                                                    x, v, kind, mass, k_adhesion, viscosity, volume,
                                                    pressure, max_bonds, bonds_prev, nbonds_prev,
@@ -767,6 +860,20 @@ def particle_forces(
                         touching = touching | touch
                         nb, dropped = record_bond(j, on, p, base, max_bonds, nb, dropped,
                                                   bonds_next)
+    if fast_i == 1 or near == 1:
+        # the fast particles in slot order (self among them when fast: no force)
+        for w in range(p.bit_words):
+            bits = fast_bits[p.bit_offset + w]
+            while bits != wp.uint32(0):
+                low = bits & (wp.uint32(0) - bits)
+                bits = bits ^ low
+                j = fast_slot(p, w, low)
+                df, touch, on = pair_terms(i, j, ki, xi, vi, pi, mui, kai, local_i, p, x, v,
+                                           kind, mass, k_adhesion, viscosity, volume, pressure,
+                                           max_bonds, bonds_prev, nbonds_prev, -1)
+                f += df
+                touching = touching | touch
+                nb, dropped = record_bond(j, on, p, base, max_bonds, nb, dropped, bonds_next)
     store_forces(i, ki, s, p, f, touching, nb, dropped, mass, rho, nbonds_next, overflow,
                  overflow_row, accel, tool_force, flags)
 
@@ -793,6 +900,7 @@ def forces(
     fast: wp.array[wp.int32],
     nfast: wp.array[wp.int32],
     near_fast: wp.array[wp.int32],
+    fast_bits: wp.array[wp.uint32],
     max_neighbours: int,
     nbr: wp.array[wp.int32],
     nnbr: wp.array[wp.int32],
@@ -809,8 +917,8 @@ def forces(
 ):
     i = order[thread + threads * wp.tid()]
     particle_forces(i, x, v, kind, mass, k_adhesion, viscosity, rho, volume, pressure, scene,
-        params, order, first, stale, fast, nfast, near_fast, max_neighbours, nbr, nnbr,
-        list_bonds, max_bonds, bonds_prev, nbonds_prev, bonds_next, nbonds_next, overflow,
+        params, order, first, stale, fast, nfast, near_fast, fast_bits, max_neighbours, nbr,
+        nnbr, list_bonds, max_bonds, bonds_prev, nbonds_prev, bonds_next, nbonds_next, overflow,
         scene[i] * overflow_rows + thread, accel, tool_force, flags)
 
 
@@ -855,6 +963,7 @@ def density_pressure_tiled(
     fast: wp.array[wp.int32],
     nfast: wp.array[wp.int32],
     near_fast: wp.array[wp.int32],
+    fast_bits: wp.array[wp.uint32],
     max_neighbours: int,
     nbr: wp.array[wp.int32],
     nnbr: wp.array[wp.int32],
@@ -878,9 +987,14 @@ def density_pressure_tiled(
     xi = x[i]
     acc = float(0.0)
     rebuild = scene_rebuilds(p, s, stale, nfast)
-    if rebuild == 1 or walks_grid(p, i, xi, fast, near_fast) == 1:
-        r2_walk = p.h2
-        r_walk = p.h
+    fast_i = int(0)
+    if rebuild == 0:
+        fast_i = fast[i]
+    if rebuild == 1 or fast_i == 1:
+        # an epoch's walk of the fresh grid, or a fast particle's of the epoch grid (as
+        # fast_walk_density: the non-fast ones, then the fast bits below)
+        r2_walk = p.r2_fast_h
+        r_walk = p.r_fast_h
         if rebuild == 1:
             r2_walk = p.r2_list
             r_walk = wp.sqrt(p.r2_list)
@@ -897,17 +1011,18 @@ def density_pressure_tiled(
             mine = int(0)
             for q in range(rng[0], rng[1]):
                 j = order[q]
-                d = xi - x[j]
-                r2 = wp.dot(d, d)
-                static_pair = is_wall == 1 and kind[j] == KIND_WALL
-                if r2 < p.h2:  # self included, in walk order as the serial pass
-                    w = p.h2 - r2
-                    c = mass[j] * w * w * w
-                    acc += c
-                    if static_pair:
-                        static_sum += c
-                if r2 < p.r2_list and j != i and not static_pair:
-                    mine += 1
+                if fast_i == 0 or fast[j] == 0:
+                    d = xi - x[j]
+                    r2 = wp.dot(d, d)
+                    static_pair = is_wall == 1 and kind[j] == KIND_WALL
+                    if r2 < p.h2:  # self included, in walk order as the serial pass
+                        w = p.h2 - r2
+                        c = mass[j] * w * w * w
+                        acc += c
+                        if static_pair:
+                            static_sum += c
+                    if r2 < p.r2_list and j != i and not static_pair:
+                        mine += 1
             if rebuild == 1:
                 at = count + wp.untile(wp.tile_scan_inclusive(wp.tile(mine))) - mine
                 if mine > 0:
@@ -926,12 +1041,20 @@ def density_pressure_tiled(
                 nnbr[i] = count  # > max_neighbours: overflowed, forces walk the grid
                 x_built[i] = xi  # a fast particle stays fast until the next epoch
                 static_rho[i] = static_total[0]
+                fast[i] = 0  # a new epoch: moved nowhere since
+        else:
+            acc = fast_bits_density(xi, p, x, mass, fast_bits, lane, lanes, acc)
     else:
+        near = near_fast_cell(p, xi, near_fast)
         base = i * max_neighbours
         if lane == 0:
             acc = list_start(i, p, kind, mass, static_rho)  # as list_density
         for k in range(lane, nnbr[i], lanes):
-            acc += list_poly6(p, xi, x, mass, p.slot_offset + (nbr[base + k] & LIST_SLOT_MASK))
+            j = p.slot_offset + (nbr[base + k] & LIST_SLOT_MASK)
+            if near == 0 or fast[j] == 0:
+                acc += list_poly6(p, xi, x, mass, j)
+        if near == 1:
+            acc = fast_bits_density(xi, p, x, mass, fast_bits, lane, lanes, acc)
     total = wp.tile_sum(wp.tile(acc))
     if lane == 0:
         store_density(i, total[0] * p.c_poly6, mass, rest_density, k_pressure, rho, volume,
@@ -958,6 +1081,7 @@ def forces_tiled(
     fast: wp.array[wp.int32],
     nfast: wp.array[wp.int32],
     near_fast: wp.array[wp.int32],
+    fast_bits: wp.array[wp.uint32],
     max_neighbours: int,
     nbr: wp.array[wp.int32],
     nnbr: wp.array[wp.int32],
@@ -985,10 +1109,14 @@ def forces_tiled(
     p = params[s]
     xi = x[i]
     count = nnbr[i]
-    use_list = count <= max_neighbours
     rebuilding = scene_rebuilds(p, s, stale, nfast)
-    if use_list and rebuilding == 0:
-        use_list = walks_grid(p, i, xi, fast, near_fast) == 0
+    fast_i = int(0)
+    near = int(0)
+    if rebuilding == 0:
+        fast_i = fast[i]
+        if fast_i == 0:
+            near = near_fast_cell(p, xi, near_fast)
+    use_list = fast_i == 0 and count <= max_neighbours
     vi = v[i]
     pi = pressure[i]
     mui = viscosity[i]
@@ -1009,6 +1137,7 @@ def forces_tiled(
             if k < count:
                 e = nbr[nbase + k]
                 j = p.slot_offset + (e & LIST_SLOT_MASK)
+            if k < count and (near == 0 or fast[j] == 0):
                 df, touch, on_k = pair_terms(i, j, ki, xi, vi, pi, mui, kai, local_i, p, x, v,
                                              kind, mass, k_adhesion, viscosity, volume,
                                              pressure, max_bonds, bonds_prev, nbonds_prev,
@@ -1017,7 +1146,7 @@ def forces_tiled(
                 touching = touching | touch
                 on = on_k
             at = nb + wp.untile(wp.tile_scan_inclusive(wp.tile(on))) - on
-            if k < count:
+            if k < count and (near == 0 or fast[j] == 0):
                 update_entry(nbr, nbase + k, e, on == 1 and at < max_bonds)
             if on == 1 and at < max_bonds:
                 bonds_next[base + at] = j - p.slot_offset
@@ -1027,11 +1156,17 @@ def forces_tiled(
     else:
         if lane == 0:
             list_bonds[i] = 0
-        # grid walk: the list overflowed (strong compression) or may miss a fast particle
-        wb = walk_bounds(p, xi, p.r_search)
+        # grid walk, as the serial pass: a fast particle (epoch grid, fast ones skipped),
+        # or a list that overflowed in a rebuilding scene (fresh grid)
+        r_walk = p.r_search
+        r2_walk = p.r2_search
+        if fast_i == 1:
+            r_walk = p.r_fast_s
+            r2_walk = p.r2_fast_s
+        wb = walk_bounds(p, xi, r_walk)
         n_rows = walk_rows(wb)
         for r0 in range(0, n_rows, lanes):
-            rng = walk_row(p, xi, wb, r0 + lane, n_rows, p.r2_search, first)
+            rng = walk_row(p, xi, wb, r0 + lane, n_rows, r2_walk, first)
             mine = int(0)
             # bit k: the row's k-th candidate bonded, so that the pass writing the bonds in
             # visit order runs no second bond search for the first 64 candidates of a row
@@ -1039,7 +1174,7 @@ def forces_tiled(
             seen = wp.uint64(0)
             for q in range(rng[0], rng[1]):
                 j = order[q]
-                if j != i:
+                if j != i and (fast_i == 0 or fast[j] == 0):
                     df, touch, on = pair_terms(i, j, ki, xi, vi, pi, mui, kai, local_i, p, x,
                                                v, kind, mass, k_adhesion, viscosity, volume,
                                                pressure, max_bonds, bonds_prev, nbonds_prev, -1)
@@ -1056,7 +1191,7 @@ def forces_tiled(
                     if q - rng[0] < 64:
                         if ((seen >> wp.uint64(q - rng[0])) & wp.uint64(1)) != wp.uint64(0):
                             bonded = 1
-                    elif j != i:
+                    elif j != i and (fast_i == 0 or fast[j] == 0):
                         kj = kind[j]
                         d = xi - x[j]
                         r2 = wp.dot(d, d)
@@ -1067,6 +1202,37 @@ def forces_tiled(
                         if at < max_bonds:
                             bonds_next[base + at] = j - p.slot_offset
                         at += 1
+            nb += wp.tile_sum(wp.tile(mine))[0]
+    if fast_i == 1 or near == 1:
+        # the fast particles in slot order, a word of bits per lane and round; a lane
+        # remembers (held) which of its word's particles bonded, then writes them in scan order
+        for w0 in range(0, p.bit_words, lanes):
+            w = w0 + lane
+            word = wp.uint32(0)
+            if w < p.bit_words:
+                word = fast_bits[p.bit_offset + w]
+            bits = word
+            held = wp.uint32(0)
+            mine = int(0)
+            while bits != wp.uint32(0):
+                low = bits & (wp.uint32(0) - bits)
+                bits = bits ^ low
+                j = fast_slot(p, w, low)
+                df, touch, on = pair_terms(i, j, ki, xi, vi, pi, mui, kai, local_i, p, x, v,
+                                           kind, mass, k_adhesion, viscosity, volume, pressure,
+                                           max_bonds, bonds_prev, nbonds_prev, -1)
+                f += df
+                touching = touching | touch
+                mine += on
+                if on == 1:
+                    held = held | low
+            at = nb + wp.untile(wp.tile_scan_inclusive(wp.tile(mine))) - mine
+            while held != wp.uint32(0):
+                low = held & (wp.uint32(0) - held)
+                held = held ^ low
+                if at < max_bonds:
+                    bonds_next[base + at] = fast_slot(p, w, low) - p.slot_offset
+                at += 1
             nb += wp.tile_sum(wp.tile(mine))[0]
     f_total = wp.tile_sum(wp.tile(f, preserve_type=True))[0]
     touch_total = wp.tile_sum(wp.tile(touching))[0]
@@ -1187,19 +1353,25 @@ def finish_substep(
     nfast: wp.array[wp.int32],
     counts: wp.array[wp.int32],
     near_fast: wp.array[wp.int32],
+    fast_bits: wp.array[wp.uint32],
+    sort_now: wp.array[wp.int32],
     n_threads: int,
 ):
     # Last launch of a substep (one launch fewer than two: the small scene is latency
     # bound): threads below n_slots integrate FILLING; one thread per scene after them sums
     # the tool force (tool positions are not moved here) and clears the scene's stale flag
     # and fast count (any rebuild they asked for happened in this substep's density pass).
-    # All threads also zero the per-cell counts and near-fast marks for the next substep's
-    # grid_keys (nothing reads them after the forces pass): two graph nodes fewer than
-    # separate memsets.
+    # All threads also zero the per-cell counts, near-fast marks and fast bits for the next
+    # substep (nothing reads them after the forces pass), and thread 0 the sort request:
+    # graph nodes fewer than separate memsets.
     t = wp.tid()
     for c in range(t, counts.shape[0], n_threads):
         counts[c] = 0
         near_fast[c] = 0
+    for c in range(t, fast_bits.shape[0], n_threads):
+        fast_bits[c] = wp.uint32(0)
+    if t == 0:
+        sort_now[0] = 0
     if t < n_slots:
         integrate_particle(t, x, v, accel, kind, scene, params, dt, semi_implicit, bad)
     else:

@@ -1,0 +1,110 @@
+"""The neighbour search misses no pair (issue 2: Verlet lists, fast particles, grid sort).
+
+Between epochs the grid keeps every particle at its epoch position and is sorted only when
+a scene rebuilds its lists; fast particles (moved over half the skin) are found through the
+scene's fast bits, everyone else through lists or the epoch grid. These tests hold that
+machinery to what it must equal: the eqn 6 density summed over all pairs by brute force,
+and the same run with the grid sorted every substep.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from fillsim.server.solver import BatchedSolver
+from fillsim.server.solver.builders import paper_scene, paper_tool_path
+
+IDENTITY = (0.0, 0.0, 0.0, 1.0)
+
+
+def _poly6_density(x: np.ndarray, mass: np.ndarray, h: float) -> np.ndarray:
+    """Eqn 6 over all pairs (self included), float64: 315 / (64 pi h^9) sum m (h^2 - r^2)^3."""
+    x = x.astype(np.float64)
+    rho = np.zeros(len(x))
+    for lo in range(0, len(x), 512):
+        d2 = ((x[lo : lo + 512, None, :] - x[None, :, :]) ** 2).sum(axis=2)
+        w = np.clip(h * h - d2, 0.0, None)
+        rho[lo : lo + 512] = (w**3 * mass[None, :]).sum(axis=1)
+    return rho * 315.0 / (64.0 * np.pi * h**9)
+
+
+def _substep_by_ops(solver: BatchedSolver, inspect) -> None:
+    """One substep op by op (as the profile does): inspect(solver) right after the density
+    pass, when x and rho are what that pass used."""
+    solver._upload_poses()
+    parity = solver._substeps_done % 2
+    ops = solver._ops.get(parity) or solver._substep_ops(parity)
+    solver._ops[parity] = ops
+    keys, sort, density, forces, finish = ops
+    keys()
+    inspect.before_sort(solver)
+    sort()
+    density()
+    inspect.after_density(solver)
+    forces()
+    finish()
+    solver._substeps_done += 1
+    for sc in solver._scenes.values():
+        sc.pose_from[:] = sc.pose_to
+    solver._poses_dirty = True
+
+
+class _DensityCheck:
+    def __init__(self, sid: int, h: float) -> None:
+        self.sid, self.h = sid, h
+        self.worst = 0.0
+        self.checked = self.with_fast = self.sorted = 0
+
+    def before_sort(self, solver: BatchedSolver) -> None:
+        self.sort_now = int(solver._arrays["sort_now"].numpy()[0])
+        self.sorted += self.sort_now
+
+    def after_density(self, solver: BatchedSolver) -> None:
+        got = solver.read_arrays(self.sid, "x", "rho", "mass", "kind", "fast")
+        used = got["kind"] != 0
+        want = _poly6_density(got["x"][used], got["mass"][used], self.h)
+        err = np.abs(got["rho"][used] - want) / want
+        self.worst = max(self.worst, float(err.max()))
+        self.checked += 1
+        # fast particles outside a rebuild: the lists alone would miss pairs
+        self.with_fast += int(got["fast"].any() and not self.sort_now)
+
+
+def test_density_equals_the_all_pairs_sum_with_fast_particles(device: str) -> None:
+    spec, geo = paper_scene()
+    h = float(spec.h)
+    solver = BatchedSolver(dt=4e-5, substeps=1, device=device, use_graph=False)
+    sid = solver.add_scene(spec)
+    check = _DensityCheck(sid, h)
+    # the bench's stirring (a revolution in 400 steps): the tool outruns its lists' skin
+    # within a few substeps, so its particles and a few splashes are fast most of the time
+    for k in range(120):
+        solver.set_tool_pose(sid, paper_tool_path(geo, k), IDENTITY)
+        if k < 40:
+            solver.step()
+            continue
+        _substep_by_ops(solver, check)
+    assert check.checked == 80
+    assert check.with_fast > 40, check.with_fast  # the fast-particle paths were exercised
+    assert check.sorted < check.checked / 2, check.sorted  # the sort ran at rebuilds only
+    assert check.worst < 2e-5, check.worst  # float32 sums of ~40 terms: no pair missed
+
+
+def test_sorting_the_grid_every_substep_gives_the_same_bytes(device: str) -> None:
+    # The grid of a scene that does not rebuild holds its particles at their epoch
+    # positions whenever the sort runs, so sorting every substep (sort_now forced) must
+    # change nothing: the walks visit the same particles in the same order.
+    snaps = []
+    for force_sort in (False, True):
+        spec, geo = paper_scene()
+        solver = BatchedSolver(dt=4e-5, substeps=1, device=device)
+        sid = solver.add_scene(spec)
+        for k in range(150):
+            if force_sort:
+                solver._arrays["sort_now"].fill_(1)
+            solver.set_tool_pose(sid, paper_tool_path(geo, k), IDENTITY)
+            solver.step()
+        st = solver.read()[sid]
+        assert st.bonded.any() and np.linalg.norm(st.tool_force) > 0.0
+        snaps.append(b"".join(np.ascontiguousarray(a).tobytes() for a in (
+            st.positions, st.velocities, st.bonded, st.tool_force, st.tool_torque)))
+    assert snaps[0] == snaps[1]

@@ -58,6 +58,12 @@ _IDENTITY_Q = np.array([0.0, 0.0, 0.0, 1.0], dtype=np.float32)
 # larger ones keep one thread per particle, which already fills it.
 TILED_MAX_SLOTS = 65_536
 
+# Scenes up to this many slots keep their grid at epoch positions, sorted only when they
+# rebuild, and find fast particles through a bit per slot: each walker scans the scene's
+# bits (capacity / 32 words), cheap for a paper scene (92 words), not for a million slots,
+# whose walkers walk a grid sorted every substep that the scene has fast particles.
+EPOCH_GRID_MAX_SLOTS = 8192
+
 # CPU: a pass is split over host threads only when each gets at least this many slots; a
 # hand-off to a sleeping thread costs ~0.1-0.25 ms on the 2-core VM, more than a small
 # scene's whole pass.
@@ -210,7 +216,7 @@ class BatchedSolver:
         )
         # fast particles (scratch, every substep): a bit per slot, and the cells within
         # r_search of one, whose particles also visit the fast ones
-        words = sum(_bit_words(sc.capacity) for sc in order)
+        words = sum(_bit_words(sc.capacity) for sc in order)  # (used by small scenes)
         new["fast_bits"] = wp.zeros(max(words, 1), dtype=wp.uint32, device=dev)
         # 1: the next substep sorts the grid (some scene rebuilds); a new layout's grid is
         # empty, so its first substep sorts (the kept scenes at their epoch positions)
@@ -295,6 +301,7 @@ class BatchedSolver:
             p.slot_end = sc.offset + sc.capacity
             p.bit_offset = bit_offset
             p.bit_words = _bit_words(sc.capacity)
+            p.epoch_grid = 1 if sc.capacity <= EPOCH_GRID_MAX_SLOTS else 0
             bit_offset += p.bit_words
             p.contain = 1 if sc.contain else 0
             p.lo = wp.vec3(*sc.lo.tolist())

@@ -78,6 +78,11 @@ class SceneParams:
     slot_end: int  # one past its last slot
     bit_offset: int  # first word of this scene's fast-particle bits (a bit per slot)
     bit_words: int
+    # 1: the grid holds the epoch positions and is sorted only at rebuilds; fast particles
+    # are found through the fast bits (a scan of bit_words per walker: small scenes). 0:
+    # the grid is sorted at current positions whenever the scene has fast particles, and
+    # they and the particles near them walk it (large scenes).
+    epoch_grid: int
     contain: int  # 1: clamp FILLING into [lo, hi]
     lo: wp.vec3
     hi: wp.vec3
@@ -258,9 +263,12 @@ def grid_keys(
     d = xi - x_built[i]
     if fast[i] == 1 or wp.dot(d, d) > p.half_skin2:
         fast[i] = 1
-        local = i - p.slot_offset
-        wp.atomic_or(fast_bits, p.bit_offset + local // 32,
-                     wp.uint32(1) << wp.uint32(local % 32))
+        if p.epoch_grid == 1:
+            local = i - p.slot_offset
+            wp.atomic_or(fast_bits, p.bit_offset + local // 32,
+                         wp.uint32(1) << wp.uint32(local % 32))
+        else:
+            sort_now[0] = 1  # its walkers need the grid at current positions
         if (wp.atomic_add(nfast, s, 1) + 1) * FAST_SHARE > p.slot_end - p.slot_offset:
             sort_now[0] = 1
         mark_cells_near(p, xi, near_fast)
@@ -287,6 +295,24 @@ def near_fast_cell(p: SceneParams, xi: wp.vec3, near_fast: wp.array[wp.int32]) -
 
 
 @wp.func
+def visit_mode(p: SceneParams, i: int, xi: wp.vec3, rebuilding: int, fast: wp.array[wp.int32],
+               near_fast: wp.array[wp.int32]) -> wp.vec3i:
+    # Outside a rebuild: (walks the grid, near a fast particle, visits the fast bits).
+    # Small scenes (epoch grid): a fast particle walks, then visits the fast bits; one near
+    # a fast particle takes its list without the fast entries, then the fast bits. Large
+    # scenes: both walk the current grid.
+    if rebuilding == 1:
+        return wp.vec3i(0, 0, 0)
+    fast_i = fast[i]
+    near = int(0)
+    if fast_i == 0:
+        near = near_fast_cell(p, xi, near_fast)
+    if p.epoch_grid == 1:
+        return wp.vec3i(fast_i, near, wp.max(fast_i, near))
+    return wp.vec3i(wp.max(fast_i, near), 0, 0)
+
+
+@wp.func
 def fast_slot(p: SceneParams, w: int, low: wp.uint32) -> int:
     # The slot of the lowest set bit `low` of fast-bits word w
     return p.slot_offset + w * 32 + wp.bit_count(low - wp.uint32(1))
@@ -306,11 +332,11 @@ def sort_keys(
     vals: wp.array[wp.int32],
     counts: wp.array[wp.int32],
 ):
-    # Cell keys of a grid sort, which runs only when some scene rebuilds: a rebuilding
-    # scene is binned at its current positions (its new epoch), the others at their epoch
-    # positions, so their grid stays what it was whenever the sort runs (their walks visit
-    # the same particles in the same order whether they run alone or batched). EMPTY:
-    # sentinel, sorts last.
+    # Cell keys of a grid sort, which runs only when some scene rebuilds or a large scene
+    # has fast particles: a rebuilding or large scene is binned at its current positions,
+    # the other small scenes at their epoch positions, so their grid stays what it was
+    # whenever the sort runs (their walks visit the same particles in the same order
+    # whether they run alone or batched). EMPTY: sentinel, sorts last.
     i = wp.tid()
     vals[i] = i
     if kind[i] == KIND_EMPTY:
@@ -319,7 +345,7 @@ def sort_keys(
     s = scene[i]
     p = params[s]
     xi = x_built[i]
-    if scene_rebuilds(p, s, stale, nfast) == 1:
+    if p.epoch_grid == 0 or scene_rebuilds(p, s, stale, nfast) == 1:
         xi = x[i]
     c = cell_coords(p, xi)
     key = p.cell_offset + c[0] + p.nx * (c[1] + p.ny * c[2])
@@ -328,7 +354,7 @@ def sort_keys(
 
 
 @wp.func
-def fast_walk_density(
+def walk_density(
     xi: wp.vec3,
     p: SceneParams,
     x: wp.array[wp.vec3],
@@ -336,22 +362,26 @@ def fast_walk_density(
     order: wp.array[wp.int32],
     first: wp.array[wp.int32],
     fast: wp.array[wp.int32],
+    r: float,
+    r2: float,
+    skip_fast: int,
 ) -> float:
-    # Eqn 6 of a fast particle over the non-fast ones: the grid bins them at their epoch
-    # positions, each within skin/2 of where it is now, so a walk reaching h + skin/2 finds
-    # every one within h. The fast ones (self included) come from the fast bits.
-    wb = walk_bounds(p, xi, p.r_fast_h)
+    # Eqn 6 over a grid walk of reach r. A small scene's fast particle walks the epoch
+    # grid (each non-fast particle binned within skin/2 of where it is now: r = h + skin/2)
+    # and skips the fast ones, which come from the fast bits (self among them); a large
+    # scene's walkers walk the current grid (r = h, self included).
+    wb = walk_bounds(p, xi, r)
     acc = float(0.0)
     for z in range(wb[2], wb[3] + 1):
         for y in range(wb[0], wb[1] + 1):
-            rng = row_range(p, xi, y, z, p.r2_fast_h, first)
+            rng = row_range(p, xi, y, z, r2, first)
             for q in range(rng[0], rng[1]):
                 j = order[q]
-                if fast[j] == 0:
+                if skip_fast == 0 or fast[j] == 0:
                     d = xi - x[j]
-                    r2 = wp.dot(d, d)
-                    if r2 < p.h2:
-                        w = p.h2 - r2
+                    r2j = wp.dot(d, d)
+                    if r2j < p.h2:
+                        w = p.h2 - r2j
                         acc += mass[j] * w * w * w
     return acc
 
@@ -524,14 +554,18 @@ def particle_density(
         nnbr[i] = count  # > max_neighbours: overflowed, forces walk the grid
         x_built[i] = xi  # a fast particle stays fast until the next epoch
         fast[i] = 0  # a new epoch: moved nowhere since
-    elif fast[i] == 1:
-        acc = fast_bits_density(xi, p, x, mass, fast_bits, 0, 1,
-                                fast_walk_density(xi, p, x, mass, order, first, fast))
     else:
-        near = near_fast_cell(p, xi, near_fast)
-        acc = list_density(i, xi, p, x, mass, max_neighbours, nbr, nnbr[i],
-                           list_start(i, p, kind, mass, static_rho), fast, near)
-        if near == 1:
+        mode = visit_mode(p, i, xi, 0, fast, near_fast)
+        if mode[0] == 1:
+            if p.epoch_grid == 1:
+                acc = walk_density(xi, p, x, mass, order, first, fast, p.r_fast_h,
+                                   p.r2_fast_h, 1)
+            else:
+                acc = walk_density(xi, p, x, mass, order, first, fast, p.h, p.h2, 0)
+        else:
+            acc = list_density(i, xi, p, x, mass, max_neighbours, nbr, nnbr[i],
+                               list_start(i, p, kind, mass, static_rho), fast, mode[1])
+        if mode[2] == 1:
             acc = fast_bits_density(xi, p, x, mass, fast_bits, 0, 1, acc)
     store_density(i, acc * p.c_poly6, mass, rest_density, k_pressure, rho, volume, pressure)
 
@@ -813,13 +847,9 @@ def particle_forces(
     base = i * max_bonds
     count = nnbr[i]
     rebuilding = scene_rebuilds(p, s, stale, nfast)
-    fast_i = int(0)
-    near = int(0)
-    if rebuilding == 0:
-        fast_i = fast[i]
-        if fast_i == 0:
-            near = near_fast_cell(p, xi, near_fast)
-    use_list = fast_i == 0 and count <= max_neighbours
+    mode = visit_mode(p, i, xi, rebuilding, fast, near_fast)
+    near = mode[1]
+    use_list = mode[0] == 0 and count <= max_neighbours
     cached = list_bonds[i] == 1 and use_list and rebuilding == 0
     if use_list:
         nbase = i * max_neighbours
@@ -838,11 +868,13 @@ def particle_forces(
         list_bonds[i] = 1
     else:
         list_bonds[i] = 0
-        # grid walk: a fast particle (epoch grid, reach r_search + skin/2, fast ones
-        # skipped), or a list that overflowed in a rebuilding scene (fresh grid)
+        # grid walk: a small scene's fast particle (epoch grid, reach r_search + skin/2,
+        # fast ones skipped), a large scene's walker, or a list that overflowed in a
+        # rebuilding scene (current grid)
+        skip = mode[0] * p.epoch_grid
         r_walk = p.r_search
         r2_walk = p.r2_search
-        if fast_i == 1:
+        if skip == 1:
             r_walk = p.r_fast_s
             r2_walk = p.r2_fast_s
         wb = walk_bounds(p, xi, r_walk)
@@ -851,7 +883,7 @@ def particle_forces(
                 rng = row_range(p, xi, y, z, r2_walk, first)
                 for q in range(rng[0], rng[1]):
                     j = order[q]
-                    if j != i and (fast_i == 0 or fast[j] == 0):
+                    if j != i and (skip == 0 or fast[j] == 0):
                         df, touch, on = pair_terms(i, j, ki, xi, vi, pi, mui, kai, local_i, p,
                                                    x, v, kind, mass, k_adhesion, viscosity, volume,
                                                    pressure, max_bonds, bonds_prev, nbonds_prev,
@@ -860,7 +892,7 @@ def particle_forces(
                         touching = touching | touch
                         nb, dropped = record_bond(j, on, p, base, max_bonds, nb, dropped,
                                                   bonds_next)
-    if fast_i == 1 or near == 1:
+    if mode[2] == 1:
         # the fast particles in slot order (self among them when fast: no force)
         for w in range(p.bit_words):
             bits = fast_bits[p.bit_offset + w]
@@ -987,14 +1019,16 @@ def density_pressure_tiled(
     xi = x[i]
     acc = float(0.0)
     rebuild = scene_rebuilds(p, s, stale, nfast)
-    fast_i = int(0)
-    if rebuild == 0:
-        fast_i = fast[i]
-    if rebuild == 1 or fast_i == 1:
-        # an epoch's walk of the fresh grid, or a fast particle's of the epoch grid (as
-        # fast_walk_density: the non-fast ones, then the fast bits below)
-        r2_walk = p.r2_fast_h
-        r_walk = p.r_fast_h
+    mode = visit_mode(p, i, xi, rebuild, fast, near_fast)
+    skip = mode[0] * p.epoch_grid  # as walk_density: a small scene's fast particle
+    if rebuild == 1 or mode[0] == 1:
+        # an epoch's walk of the fresh grid, or a walker's (as walk_density; the fast bits
+        # below)
+        r2_walk = p.h2
+        r_walk = p.h
+        if skip == 1:
+            r2_walk = p.r2_fast_h
+            r_walk = p.r_fast_h
         if rebuild == 1:
             r2_walk = p.r2_list
             r_walk = wp.sqrt(p.r2_list)
@@ -1011,7 +1045,7 @@ def density_pressure_tiled(
             mine = int(0)
             for q in range(rng[0], rng[1]):
                 j = order[q]
-                if fast_i == 0 or fast[j] == 0:
+                if skip == 0 or fast[j] == 0:
                     d = xi - x[j]
                     r2 = wp.dot(d, d)
                     static_pair = is_wall == 1 and kind[j] == KIND_WALL
@@ -1042,10 +1076,8 @@ def density_pressure_tiled(
                 x_built[i] = xi  # a fast particle stays fast until the next epoch
                 static_rho[i] = static_total[0]
                 fast[i] = 0  # a new epoch: moved nowhere since
-        else:
-            acc = fast_bits_density(xi, p, x, mass, fast_bits, lane, lanes, acc)
     else:
-        near = near_fast_cell(p, xi, near_fast)
+        near = mode[1]
         base = i * max_neighbours
         if lane == 0:
             acc = list_start(i, p, kind, mass, static_rho)  # as list_density
@@ -1053,8 +1085,8 @@ def density_pressure_tiled(
             j = p.slot_offset + (nbr[base + k] & LIST_SLOT_MASK)
             if near == 0 or fast[j] == 0:
                 acc += list_poly6(p, xi, x, mass, j)
-        if near == 1:
-            acc = fast_bits_density(xi, p, x, mass, fast_bits, lane, lanes, acc)
+    if mode[2] == 1:
+        acc = fast_bits_density(xi, p, x, mass, fast_bits, lane, lanes, acc)
     total = wp.tile_sum(wp.tile(acc))
     if lane == 0:
         store_density(i, total[0] * p.c_poly6, mass, rest_density, k_pressure, rho, volume,
@@ -1110,13 +1142,10 @@ def forces_tiled(
     xi = x[i]
     count = nnbr[i]
     rebuilding = scene_rebuilds(p, s, stale, nfast)
-    fast_i = int(0)
-    near = int(0)
-    if rebuilding == 0:
-        fast_i = fast[i]
-        if fast_i == 0:
-            near = near_fast_cell(p, xi, near_fast)
-    use_list = fast_i == 0 and count <= max_neighbours
+    mode = visit_mode(p, i, xi, rebuilding, fast, near_fast)
+    near = mode[1]
+    skip = mode[0] * p.epoch_grid  # a small scene's fast particle skips the fast ones
+    use_list = mode[0] == 0 and count <= max_neighbours
     vi = v[i]
     pi = pressure[i]
     mui = viscosity[i]
@@ -1156,11 +1185,12 @@ def forces_tiled(
     else:
         if lane == 0:
             list_bonds[i] = 0
-        # grid walk, as the serial pass: a fast particle (epoch grid, fast ones skipped),
-        # or a list that overflowed in a rebuilding scene (fresh grid)
+        # grid walk, as the serial pass: a small scene's fast particle (epoch grid, fast
+        # ones skipped), a large scene's walker, or a list that overflowed in a rebuilding
+        # scene (current grid)
         r_walk = p.r_search
         r2_walk = p.r2_search
-        if fast_i == 1:
+        if skip == 1:
             r_walk = p.r_fast_s
             r2_walk = p.r2_fast_s
         wb = walk_bounds(p, xi, r_walk)
@@ -1174,7 +1204,7 @@ def forces_tiled(
             seen = wp.uint64(0)
             for q in range(rng[0], rng[1]):
                 j = order[q]
-                if j != i and (fast_i == 0 or fast[j] == 0):
+                if j != i and (skip == 0 or fast[j] == 0):
                     df, touch, on = pair_terms(i, j, ki, xi, vi, pi, mui, kai, local_i, p, x,
                                                v, kind, mass, k_adhesion, viscosity, volume,
                                                pressure, max_bonds, bonds_prev, nbonds_prev, -1)
@@ -1191,7 +1221,7 @@ def forces_tiled(
                     if q - rng[0] < 64:
                         if ((seen >> wp.uint64(q - rng[0])) & wp.uint64(1)) != wp.uint64(0):
                             bonded = 1
-                    elif j != i and (fast_i == 0 or fast[j] == 0):
+                    elif j != i and (skip == 0 or fast[j] == 0):
                         kj = kind[j]
                         d = xi - x[j]
                         r2 = wp.dot(d, d)
@@ -1203,7 +1233,7 @@ def forces_tiled(
                             bonds_next[base + at] = j - p.slot_offset
                         at += 1
             nb += wp.tile_sum(wp.tile(mine))[0]
-    if fast_i == 1 or near == 1:
+    if mode[2] == 1:
         # the fast particles in slot order, a word of bits per lane and round; a lane
         # remembers (held) which of its word's particles bonded, then writes them in scan order
         for w0 in range(0, p.bit_words, lanes):

@@ -23,6 +23,13 @@ nvidia-smi --query-gpu=name,clocks.sm,clocks.max.sm --format=csv | tee "$OUT/gpu
 ln -sfn "$PWD/server" fillsim/server
 room 150 && timeout 140 python3 -m fillsim.cli bench --device cuda --cases "$CASES" --repeats 9 \
   --out "$OUT" 2>&1 | grep -v "^Module" | tee "$OUT/bench.log" | tail -6
+# whether the grid sort became a conditional graph node (v10; else it runs every substep)
+room 100 && timeout 30 python3 -c "
+from fillsim.server.solver import BatchedSolver
+from fillsim.server.solver.builders import paper_scene
+s = BatchedSolver(dt=4e-5, substeps=10, device='cuda'); s.add_scene(paper_scene()[0]); s.step()
+print('conditional sort node:', getattr(s, '_conditional_sort', 'n/a (before v10)'))
+" 2>&1 | grep -v "^Module" | tail -3 | tee "$OUT/conditional.log"
 room 70 && FILLSIM_SOLVER_DEVICE=cuda timeout 60 python3 -m pytest -q -p no:cacheprovider \
   tests/solver 2>&1 | tee "$OUT/gpu_tests.log" | tail -2
 room 80 && timeout 75 python3 -m fillsim.server.bench.profile --device cuda --cases paper,batch32 \

@@ -10,10 +10,24 @@ and the same run with the grid sorted every substep.
 from __future__ import annotations
 
 import numpy as np
-from fillsim.server.solver import BatchedSolver
+import pytest
+from fillsim.server.solver import BatchedSolver, batched
 from fillsim.server.solver.builders import paper_scene, paper_tool_path
 
 IDENTITY = (0.0, 0.0, 0.0, 1.0)
+
+# The paper scene (2 940 slots) in both ways of finding fast particles: its epoch grid and
+# fast bits, and as a large scene would (current grid sorted whenever it has fast ones).
+GRID_MODES = pytest.mark.parametrize("epoch_grid", [True, False],
+                                     ids=["epoch-grid", "current-grid"])
+
+
+@pytest.fixture
+def grid_mode(request, monkeypatch):
+    def use(epoch_grid: bool) -> None:
+        if not epoch_grid:
+            monkeypatch.setattr(batched, "EPOCH_GRID_MAX_SLOTS", 1000)
+    return use
 
 
 def _poly6_density(x: np.ndarray, mass: np.ndarray, h: float) -> np.ndarray:
@@ -66,10 +80,13 @@ class _DensityCheck:
         self.worst = max(self.worst, float(err.max()))
         self.checked += 1
         # fast particles outside a rebuild: the lists alone would miss pairs
-        self.with_fast += int(got["fast"].any() and not self.sort_now)
+        self.with_fast += int(got["fast"].any())
 
 
-def test_density_equals_the_all_pairs_sum_with_fast_particles(device: str) -> None:
+@GRID_MODES
+def test_density_equals_the_all_pairs_sum_with_fast_particles(device: str, grid_mode,
+                                                              epoch_grid: bool) -> None:
+    grid_mode(epoch_grid)
     spec, geo = paper_scene()
     h = float(spec.h)
     solver = BatchedSolver(dt=4e-5, substeps=1, device=device, use_graph=False)
@@ -85,7 +102,10 @@ def test_density_equals_the_all_pairs_sum_with_fast_particles(device: str) -> No
         _substep_by_ops(solver, check)
     assert check.checked == 80
     assert check.with_fast > 40, check.with_fast  # the fast-particle paths were exercised
-    assert check.sorted < check.checked / 2, check.sorted  # the sort ran at rebuilds only
+    if epoch_grid:
+        assert check.sorted < check.checked / 2, check.sorted  # sorted at rebuilds only
+    else:
+        assert check.sorted == check.checked  # the tool is fast: sorted every substep
     assert check.worst < 2e-5, check.worst  # float32 sums of ~40 terms: no pair missed
 
 
@@ -108,3 +128,33 @@ def test_sorting_the_grid_every_substep_gives_the_same_bytes(device: str) -> Non
         snaps.append(b"".join(np.ascontiguousarray(a).tobytes() for a in (
             st.positions, st.velocities, st.bonded, st.tool_force, st.tool_torque)))
     assert snaps[0] == snaps[1]
+
+
+def test_scenes_of_both_grid_modes_batched_equal_alone(device: str, monkeypatch) -> None:
+    # A small paper scene (epoch grid) beside two full ones treated as large scenes (current
+    # grid, sorted every substep as their tools are fast): the sorts they ask for must leave
+    # the small scene's grid, and so its results, as when it runs alone.
+    monkeypatch.setattr(batched, "EPOCH_GRID_MAX_SLOTS", 2000)
+
+    def run(with_others: bool) -> bytes:
+        solver = BatchedSolver(dt=4e-5, substeps=2, device=device)
+        others = []
+        if with_others:
+            others.append(solver.add_scene(paper_scene()[0]))
+        spec, geo = paper_scene(n_fill=(8, 8, 6))
+        assert len(spec.kinds) <= 2000
+        sid = solver.add_scene(spec)
+        if with_others:
+            others.append(solver.add_scene(paper_scene()[0]))
+        big_geo = paper_scene()[1]
+        for k in range(80):
+            solver.set_tool_pose(sid, paper_tool_path(geo, k), IDENTITY)
+            for j, other in enumerate(others):
+                solver.set_tool_pose(other, paper_tool_path(big_geo, k + 37 * j), IDENTITY)
+            solver.step()
+        st = solver.read()[sid]
+        assert st.bonded.any()
+        return b"".join(np.ascontiguousarray(a).tobytes() for a in (
+            st.positions, st.velocities, st.bonded, st.tool_force))
+
+    assert run(False) == run(True)

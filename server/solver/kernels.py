@@ -37,9 +37,9 @@ LIST_BONDED = wp.constant(0x40000000)
 LIST_SLOT_MASK = wp.constant(0x3FFFFFFF)
 
 # A scene rebuilds all its lists (new epoch) once more than 1/FAST_SHARE of its slots are
-# fast: each fast particle makes the particles within r_search of it walk the grid, so
-# beyond a few per cent the walks cost more than one rebuild. A few ballistic splashes or
-# the tool stay below it.
+# fast: each fast particle walks the grid and makes the particles within r_search of it
+# visit it, so beyond a few per cent that costs more than one rebuild (on the CPU, 1/16
+# was 0.84x and 1/64 0.77x as fast). A few ballistic splashes and the tool stay below it.
 FAST_SHARE = wp.constant(32)
 
 
@@ -203,7 +203,8 @@ def walk_bounds(p: SceneParams, xi: wp.vec3, r: float) -> wp.vec4i:
 @wp.func
 def mark_cells_near(p: SceneParams, xi: wp.vec3, near_fast: wp.array[wp.int32]):
     # A fast particle marks every cell its search ball reaches: a particle there may have
-    # it within r_search without having it in its list, so it walks the grid this substep.
+    # it within r_search without having it in its list, so it visits the scene's fast bits
+    # this substep (in a large scene: walks the grid).
     wb = walk_bounds(p, xi, p.r_search)
     for z in range(wb[2], wb[3] + 1):
         for y in range(wb[0], wb[1] + 1):
@@ -534,10 +535,10 @@ def particle_density(
 ):
     # Eqn 6 (poly6, all kinds, self included) and eqn 7 clamped to be repulsive only.
     # Verlet lists with a skin, valid for several substeps: a scene starting an epoch walks
-    # the freshly sorted grid and records them; later, fast particles and those near them
-    # walk the grid (lists untouched) and the others sum over their lists. A non-fast
-    # pair within h is in both lists (each moved under skin/2 since the epoch), and a
-    # fast particle within h of i marked i's cell: every pair r < h is summed once.
+    # the freshly sorted grid and records them; later the others sum over their lists, and
+    # fast particles walk the grid (visit_mode). A non-fast pair within h is in both lists
+    # (each moved under skin/2 since the epoch), and a fast particle within h of i marked
+    # i's cell, so i adds it from the fast bits: every pair r < h is summed once.
     if kind[i] == KIND_EMPTY:
         return
     s = scene[i]

@@ -169,7 +169,8 @@ class BatchedSolver:
         self._substeps_done = 0
         self._steps_since_check = 0
         self._graphs: dict[int, object] = {}
-        self._conditional_sort = self.device.is_cuda  # until a capture shows it can't
+        # the grid sort as a conditional graph node: CUDA 12.4+ driver and toolkit
+        self._conditional_sort = self.device.is_cuda and wp.is_conditional_graph_supported()
         self._total = 0
         self._arrays: dict[str, wp.array] = {}
         self._alloc_layout([])

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import warp as wp
-from fillsim.server.solver import BatchedSolver, Kind
+from fillsim.server.solver import BatchedSolver, Kind, batched
 from fillsim.server.solver.builders import (
     lattice,
     make_spec,
@@ -40,7 +40,12 @@ def _run(device: str, tiled: bool, steps: int, lanes: int | None = None):
     return states, spec.h
 
 
-def test_tiled_passes_match_serial(device: str) -> None:
+@pytest.mark.parametrize("epoch_grid", [True, False], ids=["epoch-grid", "current-grid"])
+def test_tiled_passes_match_serial(device: str, epoch_grid: bool, monkeypatch) -> None:
+    # both ways of finding fast particles: the paper scene's own (epoch grid and fast
+    # bits) and a large scene's (current grid), which the paper scene takes below 2 940
+    if not epoch_grid:
+        monkeypatch.setattr(batched, "EPOCH_GRID_MAX_SLOTS", 1000)
     serial, h = _run(device, tiled=False, steps=STEPS)
     tiled, _ = _run(device, tiled=True, steps=STEPS)
     end = serial[-1]

@@ -335,8 +335,7 @@ async function showCohort(cohortId) {
   $("#no-distributions").hidden = report.scores.some((d) => d.values?.length);
   for (const d of report.scores) {
     if (!d.values?.length) continue;
-    // one display scale for the whole set (a fraction shows in % when every value is in [0, 1])
-    const shown = display({ unit: d.unit ?? "", value: d.min < 0 ? d.min : d.max });
+    const shown = display({ unit: d.unit ?? "" });  // one display scale for the whole set
     const canvas = chartBox(root, `${d.name}: median ${formatShown(d.median, shown)} (n=${d.count})`);
     canvas.dataset.score = d.name;
     charts.push(histogramChart(canvas, { values: d.values, unit: shown.unit, factor: shown.factor, integer: d.unit === "count" }));

@@ -18,14 +18,14 @@ export function overallBand(scores) {
   return typeof o === "string" ? o : null;
 }
 
-/** Display scale of a unit: m^3 in mm^3, m in mm, fractions in %. */
+/** Display scale of a unit: m^3 in mm^3, m in mm, fractions in % (also past 100 %: an
+ * overfill or overtime fraction above 1 shows as 120 %, on the same scale as the rest of
+ * its table, trend or histogram). */
 export function display(item) {
-  const u = item.unit ?? "";
+  const u = item?.unit ?? "";
   if (u === "m^3" || u === "m3") return { factor: 1e9, unit: "mm³" };
   if (u === "m") return { factor: 1e3, unit: "mm" };
-  if (u === "1" || u === "fraction" || u === "") {
-    return item.value >= 0 && item.value <= 1 && u !== "" ? { factor: 100, unit: "%" } : { factor: 1, unit: u };
-  }
+  if (u === "1" || u === "fraction") return { factor: 100, unit: "%" };
   return { factor: 1, unit: u };
 }
 

@@ -285,6 +285,19 @@ def _student_command(started: dict[str, Any], endpoint: str, seconds: float) -> 
     return cmd
 
 
+FRACTION_UNITS = ("1", "fraction")
+
+
+def _shown_value(value: Any, unit: str) -> tuple[str, str]:
+    """A score's value and unit as a person reads them: fractions in per cent (as the web
+    views show them, past 100 % too), counts and others as recorded."""
+    if isinstance(value, bool) or not isinstance(value, float | int):
+        return str(value), unit
+    if unit in FRACTION_UNITS:
+        return f"{100.0 * value:.3g}", "%"
+    return f"{value:.3g}", unit
+
+
 def _print_scores(scores: dict[str, Any] | None) -> None:
     """One line per score: value, band and the clinical criterion it stands for."""
     if not scores:
@@ -293,9 +306,8 @@ def _print_scores(scores: dict[str, Any] | None) -> None:
     body = scores.get("data", scores)
     _say("scores of the attempt:")
     for item in body.get("items", []):
-        value = item.get("value")
-        shown = f"{value:.3g}" if isinstance(value, float | int) else str(value)
-        print(f"    {item.get('name', '?'):<24} {shown:>9} {item.get('unit', ''):<6} "
+        shown, unit = _shown_value(item.get("value"), item.get("unit", ""))
+        print(f"    {item.get('name', '?'):<24} {shown:>9} {unit:<6} "
               f"{item.get('band', ''):<7} {item.get('criterion', '')}", flush=True)
     if "overall" in body:
         print(f"    {'overall':<24} {body['overall']:>9}", flush=True)

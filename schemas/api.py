@@ -358,8 +358,20 @@ class StudentSummary(_Reply):
     bands: dict[str, int]  # scored attempts per band
 
 
+class CohortExercise(_Reply):
+    """An exercise the cohort's students have attempted: what its report can narrow to."""
+
+    name: str
+    title: str
+    attempts: int
+
+
 class CohortReport(_Reply):
     cohort: CohortPublic
+    # the exercise the students' lines and distributions are narrowed to (None: all);
+    # scores of different exercises do not pool into one meaningful distribution
+    exercise: str | None = None
+    exercises: list[CohortExercise] = []
     students: list[StudentSummary]
     scores: list[ScoreDistribution]
 

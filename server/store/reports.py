@@ -12,6 +12,7 @@ from fillsim.server.store.tables import (
     attempts,
     cohort_members,
     events,
+    exercises,
     samples,
     scores,
     users,
@@ -59,9 +60,26 @@ def cohort_students(conn: sa.Connection, cohort_id: int) -> list[sa.Row]:
     ))
 
 
-def _cohort_attempts(cohort_id: int) -> sa.ColumnElement[bool]:
+def cohort_attempts(cohort_id: int, exercise_id: int | None = None) -> sa.ColumnElement[bool]:
+    """The attempts of a cohort's members, of one exercise when exercise_id is given."""
     students = sa.select(cohort_members.c.user_id).where(cohort_members.c.cohort_id == cohort_id)
-    return attempts.c.student_id.in_(students)
+    where = attempts.c.student_id.in_(students)
+    if exercise_id is not None:
+        where = sa.and_(where, attempts.c.exercise_id == exercise_id)
+    return where
+
+
+def cohort_exercises(conn: sa.Connection, cohort_id: int) -> list[sa.Row]:
+    """The exercises the cohort's students have attempted (name, title, attempts), by name:
+    what a cohort report can be narrowed to."""
+    return list(conn.execute(
+        sa.select(exercises.c.name, exercises.c.title,
+                  sa.func.count(attempts.c.id).label("attempts"))
+        .join(attempts, attempts.c.exercise_id == exercises.c.id)
+        .where(cohort_attempts(cohort_id))
+        .group_by(exercises.c.id)
+        .order_by(exercises.c.name)
+    ))
 
 
 @dataclass
@@ -70,15 +88,17 @@ class ItemValues:
     values: list[float] = field(default_factory=list)
 
 
-def cohort_item_values(conn: sa.Connection, cohort_id: int) -> dict[str, ItemValues]:
+def cohort_item_values(conn: sa.Connection, cohort_id: int, exercise_id: int | None = None
+                       ) -> dict[str, ItemValues]:
     """The graded scores (the `items` of each Scores JSON: name, value, unit) of the
-    cohort's students' scored attempts, by item name in the order the items first come
-    (the exercise layer's order); values sorted. The rest of a Scores (constants such as
-    time_limit_s, raw SI volumes, copies of items) is not a graded score and is left out."""
+    cohort's students' scored attempts (of one exercise, if given), by item name in the
+    order the items first come (the exercise layer's order); values sorted. The rest of a
+    Scores (constants such as time_limit_s, raw SI volumes, copies of items) is not a
+    graded score and is left out."""
     rows = conn.execute(
         sa.select(scores.c.data)
         .join(attempts, attempts.c.id == scores.c.attempt_id)
-        .where(_cohort_attempts(cohort_id))
+        .where(cohort_attempts(cohort_id, exercise_id))
         .order_by(attempts.c.started_at, attempts.c.id)
     )
     out: dict[str, ItemValues] = {}
@@ -106,14 +126,16 @@ class Outcome:
     band: str | None  # pass/repair/fail, None when not scored
 
 
-def outcomes_by_student(conn: sa.Connection, cohort_id: int) -> dict[int, list[Outcome]]:
-    """Per student, oldest first: the status and overall band of each attempt. The band
+def outcomes_by_student(conn: sa.Connection, cohort_id: int, exercise_id: int | None = None
+                        ) -> dict[int, list[Outcome]]:
+    """Per student, oldest first: the status and overall band of each attempt (of one
+    exercise, if given). The band
     is scores.band, or for attempts scored before that column (migration 0002) read
     from their stored Scores JSON."""
     rows = conn.execute(
         sa.select(attempts.c.student_id, attempts.c.status, scores.c.band, scores.c.data)
         .outerjoin(scores, scores.c.attempt_id == attempts.c.id)
-        .where(_cohort_attempts(cohort_id))
+        .where(cohort_attempts(cohort_id, exercise_id))
         .order_by(attempts.c.started_at, attempts.c.id)
     )
     out: dict[int, list[Outcome]] = {}

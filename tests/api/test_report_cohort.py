@@ -172,3 +172,71 @@ def test_students_and_other_tutors_get_no_cohort_report(cohort):
         assert c.get(f"/api/reports/students/{hub.ids['ben']}").status_code == 403
     with hub.client("tutor2") as c:
         assert c.get(f"/api/reports/cohorts/{hub.ids['R']}").status_code == 403
+
+
+@pytest.fixture(scope="module")
+def two_exercises(cohort):
+    """The cohort above plus cara's first attempt, of another exercise (class1_molar): a
+    failing one. Added after the fixture's own report, for the tests below only."""
+    hub, _ = cohort
+    with hub.app.state.store.engine.begin() as conn:
+        ex = exercise_queries.by_name(conn, "class1_molar")
+        record(conn, hub.ids["cara"], ex.id, time.time() - 600, {"fill": 0.4})
+    return hub
+
+
+def test_a_cohort_report_narrows_to_one_exercise(two_exercises):
+    hub = two_exercises
+    url = f"/api/reports/cohorts/{hub.ids['R']}"
+    with hub.client("tutor") as c:
+        pooled = c.get(url).json()
+        box = c.get(url, params={"exercise": "box_practice"}).json()
+        molar = c.get(url, params={"exercise": "class1_molar"}).json()
+    # what the report can narrow to: the exercises the cohort's students attempted
+    assert pooled["exercise"] is None
+    assert [(e["name"], e["attempts"]) for e in pooled["exercises"]] == \
+        [("box_practice", 8), ("class1_molar", 1)]  # eve's running attempt counts; zed's not
+    assert pooled["exercises"] == box["exercises"] == molar["exercises"]
+
+    def fill(report):
+        return next(d for d in report["scores"] if d["name"] == "fill_fraction")["values"]
+
+    def students(report):
+        return {s["student"]["username"]: (s["attempts"], s["last_band"])
+                for s in report["students"]}
+
+    assert fill(pooled) == sorted([0.5, 0.5, 0.97, 0.97, 0.9, 0.5, 0.97, 0.4])
+    assert box["exercise"] == "box_practice"
+    assert fill(box) == sorted([0.5, 0.5, 0.97, 0.97, 0.9, 0.5, 0.97])
+    assert students(box)["cara"] == (0, None) and students(box)["ada"] == (3, "pass")
+    assert molar["exercise"] == "class1_molar" and fill(molar) == [0.4]
+    assert students(molar)["cara"] == (1, "fail") and students(molar)["ada"] == (0, None)
+    # every student of the cohort keeps a line, the one with something to look at first
+    assert molar["students"][0]["student"]["username"] == "cara"
+    assert len(molar["students"]) == len(pooled["students"])
+
+
+def test_a_cohort_csv_narrows_to_one_exercise(two_exercises):
+    hub = two_exercises
+    url = f"/api/reports/cohorts/{hub.ids['R']}/csv"
+    with hub.client("tutor") as c:
+        pooled = c.get(url)
+        molar = c.get(url, params={"exercise": "class1_molar"})
+    assert pooled.status_code == molar.status_code == 200
+    rows = molar.text.strip().splitlines()
+    assert len(rows) == 2 and "class1_molar" in rows[1] and "cara" in rows[1]
+    assert len(pooled.text.strip().splitlines()) == 1 + 9  # every attempt of R's students
+    assert "cohort-" in molar.headers["content-disposition"]
+    assert "class1_molar" in molar.headers["content-disposition"]
+
+
+def test_a_cohort_report_of_an_unknown_exercise_is_refused(two_exercises):
+    hub = two_exercises
+    url = f"/api/reports/cohorts/{hub.ids['R']}"
+    with hub.client("tutor") as c:
+        unknown = c.get(url, params={"exercise": "class9_nothing"})
+        malformed = c.get(url, params={"exercise": "two words"})
+        csv_unknown = c.get(f"{url}/csv", params={"exercise": "class9_nothing"})
+    assert unknown.status_code == 404 and "class9_nothing" in unknown.json()["detail"]
+    assert csv_unknown.status_code == 404
+    assert malformed.status_code == 422

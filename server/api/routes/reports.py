@@ -6,14 +6,17 @@ from __future__ import annotations
 import csv
 import io
 from collections import Counter
+from typing import Annotated
 
 import numpy as np
 import sqlalchemy as sa
-from fastapi import APIRouter, HTTPException, Response, status
+from fastapi import APIRouter, HTTPException, Query, Response, status
 from fillsim.schemas.api import (
+    CohortExercise,
     CohortPublic,
     CohortReport,
     ErrorBody,
+    ExerciseName,
     Role,
     ScoreDistribution,
     StudentProgress,
@@ -23,6 +26,7 @@ from fillsim.schemas.api import (
 from fillsim.schemas.scores import Band
 from fillsim.server.api.deps import CurrentUser, IdPath, SessionDep, TutorUser, check_sees_student
 from fillsim.server.api.routes.sessions import attempt_public
+from fillsim.server.store import exercises as exercise_queries
 from fillsim.server.store import reports
 from fillsim.server.store import users as user_queries
 from fillsim.server.store.attempts import FINAL_STATUSES, band_of, numeric_scores
@@ -107,13 +111,29 @@ def _common_band(bands: Counter[str]) -> Band | None:
     return max((Band(b) for b in bands), key=lambda b: (bands[b], -BAND_RANK[b]))
 
 
+def _exercise_id(conn: sa.Connection, name: str | None) -> int | None:
+    if name is None:
+        return None
+    row = exercise_queries.by_name(conn, name)
+    if row is None:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, f"no exercise named {name!r}")
+    return row.id
+
+
+ExerciseQuery = Annotated[ExerciseName | None, Query(
+    description="only the attempts of this exercise (its name); all exercises if left out")]
+
+
 @router.get("/cohorts/{cohort_id}", response_model=CohortReport, responses=ERRORS)
-def cohort_report(cohort_id: IdPath, conn: SessionDep, user: TutorUser) -> CohortReport:
+def cohort_report(cohort_id: IdPath, conn: SessionDep, user: TutorUser,
+                  exercise: ExerciseQuery = None) -> CohortReport:
     """Each student's attempts and pass/repair/fail bands (who needs attention first:
     the latest band fail, then repair, then pass, then no scored attempt), and the
-    distribution of each graded score over the cohort's attempts (SI units as stored)."""
+    distribution of each graded score over the cohort's attempts (SI units as stored),
+    of one exercise when `exercise` names it."""
     cohort = _managed_cohort(conn, user, cohort_id)
-    by_student = reports.outcomes_by_student(conn, cohort_id)
+    exercise_id = _exercise_id(conn, exercise)
+    by_student = reports.outcomes_by_student(conn, cohort_id, exercise_id)
     summaries = []
     for student in reports.cohort_students(conn, cohort_id):
         runs = by_student.get(student.id, [])
@@ -128,14 +148,23 @@ def cohort_report(cohort_id: IdPath, conn: SessionDep, user: TutorUser) -> Cohor
 
     summaries.sort(key=lambda s: (BAND_RANK.get(s.last_band, 3), BAND_RANK.get(s.common_band, 3),
                                   -s.bands.get(Band.FAIL, 0), s.student.username))
-    values = reports.cohort_item_values(conn, cohort_id)
-    return CohortReport(cohort=CohortPublic.model_validate(cohort), students=summaries,
-                        scores=[_distribution(n, v) for n, v in values.items()])
+    values = reports.cohort_item_values(conn, cohort_id, exercise_id)
+    attempted = reports.cohort_exercises(conn, cohort_id)
+    return CohortReport(
+        cohort=CohortPublic.model_validate(cohort), exercise=exercise,
+        exercises=[CohortExercise.model_validate(e) for e in attempted],
+        students=summaries, scores=[_distribution(n, v) for n, v in values.items()])
 
 
 @router.get("/cohorts/{cohort_id}/csv", response_class=Response, responses=CSV_RESPONSE)
-def export_cohort_csv(cohort_id: IdPath, conn: SessionDep, user: TutorUser) -> Response:
+def export_cohort_csv(cohort_id: IdPath, conn: SessionDep, user: TutorUser,
+                      exercise: ExerciseQuery = None) -> Response:
     cohort = _managed_cohort(conn, user, cohort_id)
+    exercise_id = _exercise_id(conn, exercise)
     students = [s.id for s in reports.cohort_students(conn, cohort_id)]
-    rows = reports.attempts_with_scores(conn, attempts.c.student_id.in_(students), limit=100_000)
-    return _csv(_attempt_table(rows), f"cohort-{cohort.id}.csv")
+    where = attempts.c.student_id.in_(students)
+    if exercise_id is not None:
+        where = sa.and_(where, attempts.c.exercise_id == exercise_id)
+    rows = reports.attempts_with_scores(conn, where, limit=100_000)
+    suffix = f"-{exercise}" if exercise else ""
+    return _csv(_attempt_table(rows), f"cohort-{cohort.id}{suffix}.csv")

@@ -250,3 +250,52 @@ def test_tutor_is_told_a_student_is_not_theirs(reports_lab, browser):
     assert page.is_visible("#print") and page.is_enabled("#print")
     assert not errors, errors
     page.close()
+
+
+def test_tutor_narrows_the_cohort_to_one_exercise(reports_lab, browser, shots):
+    """Ada also passed a Class I molar once (added here, after the tests above): pooled
+    with the practice box the distributions say little, so the tutor picks one exercise;
+    the pick stays in the page's address."""
+    from fillsim.server.store import attempts as attempt_queries
+    from fillsim.server.store import exercises as exercise_queries
+
+    lab = reports_lab
+    with lab.app.state.store.engine.begin() as conn:
+        ex = exercise_queries.by_name(conn, "class1_molar")
+        aid = attempt_queries.create(conn, "web-report-molar", lab.ids["ada"], ex.id, "none")
+        attempt_queries.finish(conn, aid, "ended", "command", scores_json(GOOD), time.time())
+    errors: list[str] = []
+    page = open_report(browser, lab, "tutor", f"?student={lab.ids['ada']}", errors)
+    page.wait_for_selector("#cohort-exercise-pick:not([hidden])", timeout=30_000)
+    options = page.eval_on_selector_all("#cohort-exercise option",
+                                        "os => os.map(o => [o.value, o.textContent])")
+    molar = "Class I occlusal composite, lower first molar"
+    assert options == [["", "all exercises"],
+                       ["box_practice", "Practice box cavity (3 attempts)"],
+                       ["class1_molar", f"{molar} (1 attempt)"]]
+    assert "pool 2 exercises" in page.text_content("#pooled-exercises")
+    page.wait_for_function("document.querySelector('#distributions h3')?.textContent"
+                           ".endsWith('(n=4)')")
+
+    page.select_option("#cohort-exercise", "class1_molar")
+    page.wait_for_function("document.querySelector('#distributions h3')?.textContent"
+                           " === 'fill_fraction: median 97 % (n=1)'", timeout=30_000)
+    rows = page.eval_on_selector_all(
+        "#cohort-students tbody tr", "rs => rs.map(r => [...r.cells].map(c => c.textContent))")
+    assert rows[0][:4] == ["Ada Fail", "1", "1", "pass"]  # her failed box is not in it
+    assert rows[1][:2] == ["Ben Good", "0"]
+    assert page.is_hidden("#pooled-exercises")
+    assert page.text_content("#distributions-title").endswith("lower first molar")
+    assert "exercise=class1_molar" in page.url
+    shots(page, "report-cohort-exercise", full_page=True)
+
+    page.reload()  # the address keeps the pick
+    page.wait_for_function("document.querySelector('#distributions h3')?.textContent"
+                           " === 'fill_fraction: median 97 % (n=1)'", timeout=30_000)
+    assert page.input_value("#cohort-exercise") == "class1_molar"
+    page.select_option("#cohort-exercise", "")
+    page.wait_for_function("document.querySelector('#distributions h3')?.textContent"
+                           ".endsWith('(n=4)')", timeout=30_000)
+    assert "exercise=" not in page.url
+    assert not errors, errors
+    page.close()

@@ -293,18 +293,51 @@ async function setupCohort(params) {
   $("#cohort-pick").hidden = false;
   const id = Number(params.get("cohort")) || cohorts[0].id;
   sel.value = String(id);
-  sel.addEventListener("change", () => showCohort(Number(sel.value)));
-  await showCohort(id);
+  const exerciseSel = $("#cohort-exercise");
+  // another cohort may not have attempted the exercise picked for this one: all of them
+  sel.addEventListener("change", () => showCohort(Number(sel.value), ""));
+  exerciseSel.addEventListener("change", () => showCohort(Number(sel.value), exerciseSel.value));
+  await showCohort(id, params.get("exercise") ?? "");
 }
 
-async function showCohort(cohortId) {
+/** The exercise picker: all exercises, then each one the cohort attempted (title, count). */
+function fillExercisePicker(report) {
+  const sel = $("#cohort-exercise");
+  sel.innerHTML = "";
+  sel.add(new Option("all exercises", ""));
+  for (const e of report.exercises ?? []) {
+    sel.add(new Option(`${e.title} (${e.attempts} attempt${e.attempts === 1 ? "" : "s"})`, e.name));
+  }
+  sel.value = report.exercise ?? "";
+  $("#cohort-exercise-pick").hidden = !(report.exercises?.length > 1 || report.exercise);
+  const pooled = !report.exercise && report.exercises?.length > 1;
+  $("#pooled-exercises").hidden = !pooled;
+  $("#pooled-exercises").textContent = pooled
+    ? `These distributions pool ${report.exercises.length} exercises; pick one above to compare like with like.`
+    : "";
+  const title = report.exercises?.find((e) => e.name === report.exercise)?.title;
+  $("#distributions-title").textContent = title
+    ? `Distribution of each graded score: ${title}` : "Distribution of each graded score";
+}
+
+let cohortShown = 0; // the latest showCohort call: an older answer arriving later is dropped
+
+async function showCohort(cohortId, exercise) {
   let report;
-  try { report = await call("cohortReport", { params: { cohort_id: cohortId } }); } catch (err) {
-    $("#report-status").textContent = `cohort report: ${err.message}`;
+  const query = exercise ? { exercise } : {};
+  const mine = ++cohortShown;
+  try { report = await call("cohortReport", { params: { cohort_id: cohortId }, query }); } catch (err) {
+    if (mine === cohortShown) $("#report-status").textContent = `cohort report: ${err.message}`;
     return;
   }
+  if (mine !== cohortShown) return;
   $("#cohort-section").hidden = false;
   $("#cohort-name").textContent = `Cohort ${report.cohort.name}`;
+  fillExercisePicker(report);
+  const here = new URLSearchParams(location.search);
+  if (exercise) here.set("exercise", exercise); else here.delete("exercise");
+  here.set("cohort", String(cohortId));
+  history.replaceState(null, "", `?${here}`);
   const body = $("#cohort-students tbody");
   body.innerHTML = "";
   for (const s of report.students) {
@@ -327,7 +360,8 @@ async function showCohort(cohortId) {
     const attention = tr.insertCell();
     attention.textContent = needsAttention(s);
     attention.className = attention.textContent ? "attention" : "";
-    tr.addEventListener("click", () => { location.search = `?student=${s.student.id}&cohort=${cohortId}`; });
+    const narrowed = exercise ? `&exercise=${encodeURIComponent(exercise)}` : "";
+    tr.addEventListener("click", () => { location.search = `?student=${s.student.id}&cohort=${cohortId}${narrowed}`; });
   }
   const root = $("#distributions");
   for (const c of charts.filter((x) => root.contains(x.canvas))) { c.destroy(); charts.splice(charts.indexOf(c), 1); }
@@ -343,7 +377,10 @@ async function showCohort(cohortId) {
   $("#export-cohort").hidden = false;
   $("#export-cohort").onclick = async () => {
     const op = await resolve("cohortCsv");
-    if (op) downloadFromHub(op.path.replace("{cohort_id}", cohortId), `cohort-${report.cohort.name}.csv`);
+    if (!op) return;
+    const narrowed = exercise ? `?exercise=${encodeURIComponent(exercise)}` : "";
+    downloadFromHub(op.path.replace("{cohort_id}", cohortId) + narrowed,
+      `cohort-${report.cohort.name}${exercise ? `-${exercise}` : ""}.csv`);
   };
 }
 

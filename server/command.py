@@ -176,7 +176,7 @@ def run(args: argparse.Namespace) -> int:
             worker, failed = _start_worker(session, settings, worker_settings, args)
         if args.role == "worker":
             return _wait_for_signal(failed)
-        return _serve_http(settings, session, args)
+        return _serve_http(settings, session, args, failed if worker is not None else None)
     finally:
         if worker is not None:
             worker.close()
@@ -198,7 +198,12 @@ def _wait_for_signal(failed: threading.Event) -> int:
     return 0
 
 
-def _serve_http(settings, session, args: argparse.Namespace) -> int:
+def _serve_http(settings, session, args: argparse.Namespace,
+                worker_failed: threading.Event | None = None) -> int:
+    """Serve the web app and API until a stop signal (0). With --role both, a worker that
+    fails to start stops it too (1): this machine is then the lab's only worker, and a
+    hub that only answers 503 to every session start would look alive to systemd, which
+    restarts it (a transient failure heals) and shows the reason in the journal."""
     import uvicorn
     from fillsim.server.api import create_app
 
@@ -214,5 +219,17 @@ def _serve_http(settings, session, args: argparse.Namespace) -> int:
     # place that re-raise returns here, so the worker and zenoh close and we exit 0.
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: None)
+    if worker_failed is not None:
+        def stop_on_worker_failure() -> None:
+            worker_failed.wait()
+            server.should_exit = True
+
+        threading.Thread(target=stop_on_worker_failure, name="fillsim-worker-watch",
+                         daemon=True).start()
     server.run()  # handles SIGTERM/SIGINT: the lifespan marks live attempts interrupted
+    if worker_failed is not None and worker_failed.is_set():
+        print("fillsim serve: the worker did not start (see the log above), so no session "
+              "could run here; stopped. `--role hub` serves the web app and reports "
+              "without a worker", file=sys.stderr)
+        return 1
     return 0 if server.started else 1

@@ -123,6 +123,20 @@ def test_serve_refuses_an_unknown_warp_device_naming_the_available_ones(tmp_path
     assert "hub of lab" not in proc.stdout  # it never started serving
 
 
+@pytest.mark.parametrize("role", ["both", "worker"])
+def test_serve_stops_when_its_worker_cannot_start(tmp_path, unusable_dir, role):
+    """Warp's kernel cache cannot be made (its parent is a file): the worker fails after the
+    start checks. Neither role goes on serving without it: a hub of role both would answer
+    503 to every session start while looking alive to systemd."""
+    proc = fillsim("serve", "--role", role, "--port", str(free_port()), "--listen",
+                   f"tcp/127.0.0.1:{free_port()}", "--data-dir", str(tmp_path / "d"),
+                   env={**ENV, "WARP_CACHE_PATH": unusable_dir}, timeout=120)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 1, out[-3000:]
+    assert "fillsim serve: the worker did not start (see the log above)" in proc.stderr
+    assert "Not a directory" in out  # the cause, in the log above that line
+
+
 @pytest.mark.parametrize("flag, value, accepted", [
     ("--scale", "-1", ">= 0.01 and <= 1000"),
     ("--tick-hz", "0", "> 0 and <= 10000"),

@@ -129,9 +129,8 @@ class Outcome:
 def outcomes_by_student(conn: sa.Connection, cohort_id: int, exercise_id: int | None = None
                         ) -> dict[int, list[Outcome]]:
     """Per student, oldest first: the status and overall band of each attempt (of one
-    exercise, if given). The band
-    is scores.band, or for attempts scored before that column (migration 0002) read
-    from their stored Scores JSON."""
+    exercise, if given). The band is scores.band, or for attempts scored before that
+    column (migration 0002) read from their stored Scores JSON."""
     rows = conn.execute(
         sa.select(attempts.c.student_id, attempts.c.status, scores.c.band, scores.c.data)
         .outerjoin(scores, scores.c.attempt_id == attempts.c.id)

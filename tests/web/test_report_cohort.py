@@ -255,7 +255,7 @@ def test_tutor_is_told_a_student_is_not_theirs(reports_lab, browser):
 def test_tutor_narrows_the_cohort_to_one_exercise(reports_lab, browser, shots):
     """Ada also passed a Class I molar once (added here, after the tests above): pooled
     with the practice box the distributions say little, so the tutor picks one exercise;
-    the pick stays in the page's address."""
+    the pick stays in the page's address. Her trends show one exercise at a time too."""
     from fillsim.server.store import attempts as attempt_queries
     from fillsim.server.store import exercises as exercise_queries
 
@@ -297,5 +297,19 @@ def test_tutor_narrows_the_cohort_to_one_exercise(reports_lab, browser, shots):
     page.wait_for_function("document.querySelector('#distributions h3')?.textContent"
                            ".endsWith('(n=4)')", timeout=30_000)
     assert "exercise=" not in page.url
+
+    # Ada's own trends: one exercise at a time, the latest attempt's first
+    page.wait_for_selector("#trend-exercise-pick:not([hidden])")
+    assert page.input_value("#trend-exercise") == "class1_molar"
+    assert page.text_content("#trends-title") == f"Score trends: {molar}"
+    assert page.evaluate(CHART, ["fill_fraction", "line"])["data"] == [97]
+    page.select_option("#trend-exercise", "box_practice")
+    assert page.text_content("#trends-title") == "Score trends: Practice box cavity"
+    assert page.evaluate(CHART, ["fill_fraction", "line"])["data"] == [0]
+    page.select_option("#trend-exercise", "")
+    assert page.text_content("#trends-title") == "Score trends (all exercises)"
+    assert page.evaluate(CHART, ["fill_fraction", "line"])["data"] == [0, 97]
+    assert len(page.query_selector_all("#trends canvas[data-score='fill_fraction']")) == 1
+    assert len(page.query_selector_all("#attempts tbody tr")) == 2  # the table keeps both
     assert not errors, errors
     page.close()

@@ -76,7 +76,7 @@ async function showStudent(studentId, sessionId) {
   state.attempts = progress.attempts.filter((a) => FINAL.has(a.status));
   state.student = progress.student;
   renderAttemptTable(state.attempts);
-  renderTrends(state.attempts);
+  setupTrendPicker(state.attempts);
   $("#export-student").onclick = () => exportStudent(studentId, progress.student.username);
   $("#export-student").disabled = false;
   const ghost = $("#rp-ghost");
@@ -135,8 +135,32 @@ function chartBox(parent, title) {
   return box.querySelector("canvas");
 }
 
+/** Trends of one exercise at a time when there are several (their band limits and
+ * difficulty differ), the latest attempt's first; "all exercises" pools them. */
+function setupTrendPicker(attempts) {
+  const counts = new Map();
+  for (const a of attempts) counts.set(a.exercise, (counts.get(a.exercise) ?? 0) + 1);
+  const sel = $("#trend-exercise");
+  sel.innerHTML = "";
+  $("#trend-exercise-pick").hidden = counts.size < 2;
+  $("#trends-title").textContent = "Score trends";
+  if (counts.size < 2) { renderTrends(attempts); return; }
+  const titles = new Map(state.exercises.map((e) => [e.name, e.title]));
+  for (const [name, n] of counts) sel.add(new Option(`${titles.get(name) ?? name} (${n})`, name));
+  sel.add(new Option("all exercises", ""));
+  sel.value = attempts[attempts.length - 1].exercise;
+  const show = () => {
+    // the heading says which, in print too (the picker is not printed)
+    $("#trends-title").textContent = sel.value ? `Score trends: ${titles.get(sel.value) ?? sel.value}` : "Score trends (all exercises)";
+    renderTrends(sel.value ? attempts.filter((a) => a.exercise === sel.value) : attempts);
+  };
+  sel.onchange = show;
+  show();
+}
+
 function renderTrends(attempts) {
   const root = $("#trends");
+  for (const c of charts.filter((x) => root.contains(x.canvas))) { c.destroy(); charts.splice(charts.indexOf(c), 1); }
   root.innerHTML = "";
   for (const name of scoreNames(attempts)) {
     const points = attempts.map((a) => scoreItems(a.scores).find((i) => i.name === name) ?? null);

@@ -298,6 +298,16 @@ def test_tutor_narrows_the_cohort_to_one_exercise(reports_lab, browser, shots):
                            ".endsWith('(n=4)')", timeout=30_000)
     assert "exercise=" not in page.url
 
+    # an address naming an exercise the cohort has not attempted: said so, not a blank pick
+    page.goto(f"{lab.base_url}/report.html?student={lab.ids['ada']}&exercise=class2_mo_matrix")
+    page.wait_for_function("document.querySelector('#cohort-exercise')?.value"
+                           " === 'class2_mo_matrix'", timeout=30_000)
+    assert page.eval_on_selector("#cohort-exercise", "s => s.selectedOptions[0].textContent") \
+        == "Class II MO composite with matrix band (0 attempts)"
+    assert page.text_content("#no-distributions") == \
+        "No scored attempts of this exercise in this cohort yet."
+    assert page.is_visible("#no-distributions")
+
     # Ada's own trends: one exercise at a time, the latest attempt's first
     page.wait_for_selector("#trend-exercise-pick:not([hidden])")
     assert page.input_value("#trend-exercise") == "class1_molar"

@@ -329,7 +329,13 @@ function fillExercisePicker(report) {
   const sel = $("#cohort-exercise");
   sel.innerHTML = "";
   sel.add(new Option("all exercises", ""));
-  for (const e of report.exercises ?? []) {
+  const attempted = [...(report.exercises ?? [])];
+  // an exercise from the address that this cohort has not attempted yet
+  if (report.exercise && !attempted.some((e) => e.name === report.exercise)) {
+    const known = state.exercises.find((e) => e.name === report.exercise);
+    attempted.push({ name: report.exercise, title: known?.title ?? report.exercise, attempts: 0 });
+  }
+  for (const e of attempted) {
     sel.add(new Option(`${e.title} (${e.attempts} attempt${e.attempts === 1 ? "" : "s"})`, e.name));
   }
   sel.value = report.exercise ?? "";
@@ -339,7 +345,7 @@ function fillExercisePicker(report) {
   $("#pooled-exercises").textContent = pooled
     ? `These distributions pool ${report.exercises.length} exercises; pick one above to compare like with like.`
     : "";
-  const title = report.exercises?.find((e) => e.name === report.exercise)?.title;
+  const title = attempted.find((e) => e.name === report.exercise)?.title;
   $("#distributions-title").textContent = title
     ? `Distribution of each graded score: ${title}` : "Distribution of each graded score";
 }
@@ -391,6 +397,8 @@ async function showCohort(cohortId, exercise) {
   for (const c of charts.filter((x) => root.contains(x.canvas))) { c.destroy(); charts.splice(charts.indexOf(c), 1); }
   root.innerHTML = "";
   $("#no-distributions").hidden = report.scores.some((d) => d.values?.length);
+  $("#no-distributions").textContent = exercise
+    ? "No scored attempts of this exercise in this cohort yet." : "No scored attempts in this cohort yet.";
   for (const d of report.scores) {
     if (!d.values?.length) continue;
     const shown = display({ unit: d.unit ?? "" });  // one display scale for the whole set

@@ -344,6 +344,9 @@ class ScoreDistribution(_Reply):
     p75: float
     max: float
     values: list[float]
+    # how many of those attempts this item graded pass, repair and fail (where the cohort
+    # is weak at a glance); an item stored without a band is in values only
+    bands: dict[str, int] = {}
 
 
 class StudentSummary(_Reply):

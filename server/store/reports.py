@@ -86,6 +86,7 @@ def cohort_exercises(conn: sa.Connection, cohort_id: int) -> list[sa.Row]:
 class ItemValues:
     unit: str  # as the Scores item has it ("1", "count", SI); the latest attempt's
     values: list[float] = field(default_factory=list)
+    bands: dict[str, int] = field(default_factory=dict)  # the item's band per attempt, counted
 
 
 def cohort_item_values(conn: sa.Connection, cohort_id: int, exercise_id: int | None = None
@@ -115,6 +116,8 @@ def cohort_item_values(conn: sa.Connection, cohort_id: int, exercise_id: int | N
             if isinstance(item.get("unit"), str):
                 entry.unit = item["unit"]
             entry.values.append(float(value))
+            if item.get("band") in BANDS:
+                entry.bands[item["band"]] = entry.bands.get(item["band"], 0) + 1
     for entry in out.values():
         entry.values.sort()
     return out

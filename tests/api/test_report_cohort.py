@@ -151,6 +151,10 @@ def test_distributions_are_the_graded_items(cohort):
     assert fill["values"] == sorted([0.5, 0.5, 0.97, 0.97, 0.9, 0.5, 0.97])
     assert fill["min"] == 0.5 and fill["max"] == 0.97 and fill["median"] == 0.9
     assert dist["increments_over_limit"]["values"] == [0, 0, 0, 0, 2, 2, 2]
+    # each item's own band per attempt, counted: where the cohort is weak at a glance
+    assert fill["bands"] == {"fail": 3, "pass": 3, "repair": 1}  # 0.5 < 0.85 <= 0.9 < 0.95
+    assert dist["void_fraction"]["bands"] == {"pass": 4, "fail": 3}  # 0.03 > 0.02: fail
+    assert dist["increments_over_limit"]["bands"] == {"pass": 4, "fail": 3}  # 2 > 1
 
 
 def test_openapi_documents_the_band_fields(cohort):

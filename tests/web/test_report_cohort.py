@@ -190,8 +190,8 @@ def test_cohort_flags_the_failing_student(reports_lab, browser, shots):
     page.wait_for_function("document.querySelectorAll('#distributions canvas').length === 9")
     titles = page.eval_on_selector_all("#distributions h3", "hs => hs.map(h => h.textContent)")
     assert [t.split(":")[0] for t in titles] == list(LIMITS)
-    assert titles[0] == "fill_fraction: median 97 % (n=3)"
-    assert titles[5] == "increments_over_limit: median 0 (n=3)"
+    assert titles[0] == "fill_fraction: median 97 % (n=3) · 2 of 3 pass"  # ada's failed
+    assert titles[5] == "increments_over_limit: median 0 (n=3) · 3 of 3 pass"
     assert not any(n in " ".join(titles) for n in ("time_limit_s", "cavity_volume_m3", "items."))
     fill = page.evaluate(CHART, ["fill_fraction", "bar"])
     assert fill["x"] == "%" and sum(fill["data"]) == 3
@@ -275,11 +275,11 @@ def test_tutor_narrows_the_cohort_to_one_exercise(reports_lab, browser, shots):
                        ["class1_molar", f"{molar} (1 attempt)"]]
     assert "pool 2 exercises" in page.text_content("#pooled-exercises")
     page.wait_for_function("document.querySelector('#distributions h3')?.textContent"
-                           ".endsWith('(n=4)')")
+                           ".endsWith('(n=4) · 3 of 4 pass')")
 
     page.select_option("#cohort-exercise", "class1_molar")
     page.wait_for_function("document.querySelector('#distributions h3')?.textContent"
-                           " === 'fill_fraction: median 97 % (n=1)'", timeout=30_000)
+                           " === 'fill_fraction: median 97 % (n=1) · 1 of 1 pass'", timeout=30_000)
     rows = page.eval_on_selector_all(
         "#cohort-students tbody tr", "rs => rs.map(r => [...r.cells].map(c => c.textContent))")
     assert rows[0][:4] == ["Ada Fail", "1", "1", "pass"]  # her failed box is not in it
@@ -291,11 +291,11 @@ def test_tutor_narrows_the_cohort_to_one_exercise(reports_lab, browser, shots):
 
     page.reload()  # the address keeps the pick
     page.wait_for_function("document.querySelector('#distributions h3')?.textContent"
-                           " === 'fill_fraction: median 97 % (n=1)'", timeout=30_000)
+                           " === 'fill_fraction: median 97 % (n=1) · 1 of 1 pass'", timeout=30_000)
     assert page.input_value("#cohort-exercise") == "class1_molar"
     page.select_option("#cohort-exercise", "")
     page.wait_for_function("document.querySelector('#distributions h3')?.textContent"
-                           ".endsWith('(n=4)')", timeout=30_000)
+                           ".endsWith('(n=4) · 3 of 4 pass')", timeout=30_000)
     assert "exercise=" not in page.url
 
     # an address naming an exercise the cohort has not attempted: said so, not a blank pick

@@ -402,7 +402,9 @@ async function showCohort(cohortId, exercise) {
   for (const d of report.scores) {
     if (!d.values?.length) continue;
     const shown = display({ unit: d.unit ?? "" });  // one display scale for the whole set
-    const canvas = chartBox(root, `${d.name}: median ${formatShown(d.median, shown)} (n=${d.count})`);
+    const graded = Object.values(d.bands ?? {}).reduce((x, y) => x + y, 0);
+    const passed = graded ? ` · ${d.bands.pass ?? 0} of ${graded} pass` : "";
+    const canvas = chartBox(root, `${d.name}: median ${formatShown(d.median, shown)} (n=${d.count})${passed}`);
     canvas.dataset.score = d.name;
     charts.push(histogramChart(canvas, { values: d.values, unit: shown.unit, factor: shown.factor, integer: d.unit === "count" }));
   }

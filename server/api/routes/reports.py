@@ -98,7 +98,7 @@ def _distribution(name: str, item: reports.ItemValues) -> ScoreDistribution:
     p25, med, p75 = (float(x) for x in np.percentile(a, [25, 50, 75]))
     return ScoreDistribution(name=name, unit=item.unit, count=len(a), mean=float(a.mean()),
                              min=float(a.min()), p25=p25, median=med, p75=p75,
-                             max=float(a.max()), values=item.values)
+                             max=float(a.max()), values=item.values, bands=item.bands)
 
 
 # Worst first: a student's line sorts by it, a tie for the most common band goes to it.

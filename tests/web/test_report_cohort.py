@@ -321,5 +321,13 @@ def test_tutor_narrows_the_cohort_to_one_exercise(reports_lab, browser, shots):
     assert page.evaluate(CHART, ["fill_fraction", "line"])["data"] == [0, 97]
     assert len(page.query_selector_all("#trends canvas[data-score='fill_fraction']")) == 1
     assert len(page.query_selector_all("#attempts tbody tr")) == 2  # the table keeps both
+
+    # from a cohort narrowed to the practice box, her report opens on its trends
+    page.select_option("#cohort-exercise", "box_practice")
+    page.wait_for_function("location.search.includes('exercise=box_practice')")
+    page.click(f"#cohort-students tbody tr[data-student='{lab.ids['ada']}']")
+    page.wait_for_function("document.querySelector('#trend-exercise')?.value === 'box_practice'",
+                           timeout=30_000)
+    assert page.evaluate(CHART, ["fill_fraction", "line"])["data"] == [0]
     assert not errors, errors
     page.close()

@@ -42,7 +42,7 @@ async function main() {
     await setupCohort(params);
   }
   $("#print").addEventListener("click", () => window.print());
-  if (studentId) await showStudent(studentId, params.get("session"));
+  if (studentId) await showStudent(studentId, params.get("session"), params.get("exercise"));
 }
 
 /** The student's report is not this user's to see (403) or not there (404): say so where
@@ -64,7 +64,7 @@ function refuseStudent(err) {
 
 // ------------------------------------------------------------------ student
 
-async function showStudent(studentId, sessionId) {
+async function showStudent(studentId, sessionId, exercise) {
   let progress;
   try { progress = await call("studentProgress", { params: { student_id: studentId } }); } catch (err) {
     if (err.status === 403 || err.status === 404) { refuseStudent(err); return; }
@@ -76,7 +76,7 @@ async function showStudent(studentId, sessionId) {
   state.attempts = progress.attempts.filter((a) => FINAL.has(a.status));
   state.student = progress.student;
   renderAttemptTable(state.attempts);
-  setupTrendPicker(state.attempts);
+  setupTrendPicker(state.attempts, exercise);
   $("#export-student").onclick = () => exportStudent(studentId, progress.student.username);
   $("#export-student").disabled = false;
   const ghost = $("#rp-ghost");
@@ -126,6 +126,12 @@ function renderAttemptTable(attempts) {
   }
 }
 
+/** Destroy the charts drawn inside root and empty it, before drawing it anew. */
+function clearCharts(root) {
+  for (const c of charts.filter((x) => root.contains(x.canvas))) { c.destroy(); charts.splice(charts.indexOf(c), 1); }
+  root.innerHTML = "";
+}
+
 function chartBox(parent, title) {
   const box = document.createElement("div");
   box.className = "chart-box";
@@ -136,8 +142,9 @@ function chartBox(parent, title) {
 }
 
 /** Trends of one exercise at a time when there are several (their band limits and
- * difficulty differ), the latest attempt's first; "all exercises" pools them. */
-function setupTrendPicker(attempts) {
+ * difficulty differ): the one the address names (a tutor's cohort pick), else the latest
+ * attempt's; "all exercises" pools them. */
+function setupTrendPicker(attempts, preferred) {
   const counts = new Map();
   for (const a of attempts) counts.set(a.exercise, (counts.get(a.exercise) ?? 0) + 1);
   const sel = $("#trend-exercise");
@@ -148,7 +155,7 @@ function setupTrendPicker(attempts) {
   const titles = new Map(state.exercises.map((e) => [e.name, e.title]));
   for (const [name, n] of counts) sel.add(new Option(`${titles.get(name) ?? name} (${n})`, name));
   sel.add(new Option("all exercises", ""));
-  sel.value = attempts[attempts.length - 1].exercise;
+  sel.value = counts.has(preferred) ? preferred : attempts[attempts.length - 1].exercise;
   const show = () => {
     // the heading says which, in print too (the picker is not printed)
     $("#trends-title").textContent = sel.value ? `Score trends: ${titles.get(sel.value) ?? sel.value}` : "Score trends (all exercises)";
@@ -160,8 +167,7 @@ function setupTrendPicker(attempts) {
 
 function renderTrends(attempts) {
   const root = $("#trends");
-  for (const c of charts.filter((x) => root.contains(x.canvas))) { c.destroy(); charts.splice(charts.indexOf(c), 1); }
-  root.innerHTML = "";
+  clearCharts(root);
   for (const name of scoreNames(attempts)) {
     const points = attempts.map((a) => scoreItems(a.scores).find((i) => i.name === name) ?? null);
     const last = [...points].reverse().find(Boolean);
@@ -394,8 +400,7 @@ async function showCohort(cohortId, exercise) {
     tr.addEventListener("click", () => { location.search = `?student=${s.student.id}&cohort=${cohortId}${narrowed}`; });
   }
   const root = $("#distributions");
-  for (const c of charts.filter((x) => root.contains(x.canvas))) { c.destroy(); charts.splice(charts.indexOf(c), 1); }
-  root.innerHTML = "";
+  clearCharts(root);
   $("#no-distributions").hidden = report.scores.some((d) => d.values?.length);
   $("#no-distributions").textContent = exercise
     ? "No scored attempts of this exercise in this cohort yet." : "No scored attempts in this cohort yet.";

@@ -12,6 +12,7 @@ import argparse
 import datetime as _dt
 import json
 import os
+import platform
 import subprocess
 import sys
 import time
@@ -97,6 +98,18 @@ def _commit() -> str:
         return "unknown"
 
 
+def _host() -> dict[str, object]:
+    """The machine beside the device (CPU figures depend on it; GPU ones on its launches)."""
+    model = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as info:
+            model = next((ln.split(":", 1)[1].strip() for ln in info
+                          if ln.startswith("model name")), model)
+    except OSError:
+        pass
+    return {"cpu": model, "logical_cpus": os.cpu_count(), "python": platform.python_version()}
+
+
 def run(args: argparse.Namespace) -> int:
     from ..warp_devices import check_device  # noqa: PLC0415
     from .reference import WarpExampleSPH  # noqa: PLC0415
@@ -166,6 +179,7 @@ def run(args: argparse.Namespace) -> int:
         "warp_version": wp.config.version,
         "commit": _commit(),
         "date": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+        "host": _host(),
         "substeps_per_call": args.substeps,
         "warmup_steps": warm_calls * args.substeps,
         "cases": rows,

@@ -38,6 +38,7 @@ from typing import Any
 
 from fillsim.arguments import number, port
 from fillsim.parent_watch import child_env
+from fillsim.schemas.scores import FRACTION_UNITS
 
 DEMO_LAB = "demo"
 START_TIMEOUT_S = 900.0  # first start compiles Warp kernels; a slow CPU takes minutes
@@ -283,9 +284,6 @@ def _student_command(started: dict[str, Any], endpoint: str, seconds: float) -> 
     # CPU, and slower as the scene fills): presses and cures last as written, in sim time.
     cmd.append("--pace=auto")
     return cmd
-
-
-FRACTION_UNITS = ("1", "fraction")
 
 
 def _shown_value(value: Any, unit: str) -> tuple[str, str]:

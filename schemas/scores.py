@@ -60,6 +60,11 @@ class BandLimits(BaseModel):
         return Band.REPAIR if value <= self.repair_at else Band.FAIL
 
 
+# A ScoreItem unit that marks a fraction: people read it in per cent (the web's
+# scores.js display() and `fillsim demo` show it so).
+FRACTION_UNITS = ("1", "fraction")
+
+
 class ScoreItem(BaseModel):
     """One graded score."""
 

@@ -171,12 +171,13 @@ def run(args: argparse.Namespace) -> int:
     print(f"fillsim: zenoh {settings.zenoh_mode}, listen {settings.zenoh_listen or '-'}, "
           f"connect {settings.zenoh_connect or '-'}, lab {settings.lab}", flush=True)
     worker = None
+    failed: threading.Event | None = None  # set if this process's worker fails to start
     try:
         if args.role in ("both", "worker"):
             worker, failed = _start_worker(session, settings, worker_settings, args)
         if args.role == "worker":
             return _wait_for_signal(failed)
-        return _serve_http(settings, session, args, failed if worker is not None else None)
+        return _serve_http(settings, session, args, failed)
     finally:
         if worker is not None:
             worker.close()

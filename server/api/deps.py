@@ -18,6 +18,7 @@ from fillsim.server.api.security import AccessClaims, decode_access_token
 from fillsim.server.hub import Hub
 from fillsim.server.settings import Settings
 from fillsim.server.store import Store
+from fillsim.server.store import exercises as exercise_queries
 from fillsim.server.store import tokens as token_queries
 from fillsim.server.store import users as user_queries
 
@@ -143,6 +144,14 @@ def can_see_student(conn: sa.Connection, user: sa.Row, student_id: int) -> bool:
 def check_sees_student(conn: sa.Connection, user: sa.Row, student_id: int) -> None:
     if not can_see_student(conn, user, student_id):
         raise HTTPException(status.HTTP_403_FORBIDDEN, "not one of your students")
+
+
+def exercise_or_404(conn: sa.Connection, name: str, available_only: bool = False) -> sa.Row:
+    """The exercise of that name (one that students may start, if available_only), or 404."""
+    row = exercise_queries.by_name(conn, name)
+    if row is None or (available_only and not row.available):
+        raise HTTPException(status.HTTP_404_NOT_FOUND, f"no such exercise: {name!r}")
+    return row
 
 
 def can_manage_cohort(conn: sa.Connection, user: sa.Row, cohort_id: int) -> bool:

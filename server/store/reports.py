@@ -61,8 +61,11 @@ def cohort_students(conn: sa.Connection, cohort_id: int) -> list[sa.Row]:
 
 
 def cohort_attempts(cohort_id: int, exercise_id: int | None = None) -> sa.ColumnElement[bool]:
-    """The attempts of a cohort's members, of one exercise when exercise_id is given."""
-    students = sa.select(cohort_members.c.user_id).where(cohort_members.c.cohort_id == cohort_id)
+    """The attempts of a cohort's students (not its tutors' own tries, which the report's
+    student lines leave out too), of one exercise when exercise_id is given."""
+    students = (sa.select(cohort_members.c.user_id)
+                .join(users, users.c.id == cohort_members.c.user_id)
+                .where(cohort_members.c.cohort_id == cohort_id, users.c.role == "student"))
     where = attempts.c.student_id.in_(students)
     if exercise_id is not None:
         where = sa.and_(where, attempts.c.exercise_id == exercise_id)

@@ -244,3 +244,23 @@ def test_a_cohort_report_of_an_unknown_exercise_is_refused(two_exercises):
     assert unknown.status_code == 404 and "class9_nothing" in unknown.json()["detail"]
     assert csv_unknown.status_code == 404
     assert malformed.status_code == 422
+
+
+def test_a_tutors_own_attempts_stay_out_of_the_cohort_report(two_exercises):
+    """Tutors may start attempts for themselves, and a cohort's tutor is one of its
+    members: such a try is neither a student's line nor in a distribution or the CSV."""
+    hub = two_exercises
+    url = f"/api/reports/cohorts/{hub.ids['R']}"
+    with hub.client("tutor") as c:
+        before = c.get(url).json()
+        csv_before = c.get(f"{url}/csv").text
+        tutor_id = c.get("/api/users/me").json()["id"]
+    with hub.app.state.store.engine.begin() as conn:
+        ex = exercise_queries.by_name(conn, "box_practice")
+        record(conn, tutor_id, ex.id, time.time() - 60, {"fill": 0.1})
+    with hub.client("tutor") as c:
+        after = c.get(url).json()
+        csv_after = c.get(f"{url}/csv").text
+    assert after["scores"] == before["scores"] and after["exercises"] == before["exercises"]
+    assert after["students"] == before["students"]
+    assert csv_after == csv_before

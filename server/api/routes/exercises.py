@@ -13,7 +13,14 @@ from fillsim.schemas.api import (
     ExercisePublic,
     Role,
 )
-from fillsim.server.api.deps import CurrentUser, IdPath, SessionDep, TutorUser, can_manage_cohort
+from fillsim.server.api.deps import (
+    CurrentUser,
+    IdPath,
+    SessionDep,
+    TutorUser,
+    can_manage_cohort,
+    exercise_or_404,
+)
 from fillsim.server.store import exercises as exercise_queries
 from fillsim.server.store import users as user_queries
 from fillsim.server.store.tables import assignments, cohort_members, exercises
@@ -29,10 +36,7 @@ def list_exercises(conn: SessionDep, user: CurrentUser) -> list[sa.Row]:
 
 @router.get("/exercises/{name}", response_model=ExercisePublic, responses=ERRORS)
 def read_exercise(name: str, conn: SessionDep, user: CurrentUser) -> sa.Row:
-    row = exercise_queries.by_name(conn, name[:64])
-    if row is None:
-        raise HTTPException(status.HTTP_404_NOT_FOUND, "no such exercise")
-    return row
+    return exercise_or_404(conn, name[:64])
 
 
 def _assignment_query() -> sa.Select:
@@ -45,9 +49,7 @@ def _assignment_query() -> sa.Select:
 @router.post("/assignments", response_model=AssignmentPublic, status_code=201,
              responses={**ERRORS, 409: {"model": ErrorBody}})
 def create_assignment(body: AssignmentCreate, conn: SessionDep, user: TutorUser) -> sa.Row:
-    exercise = exercise_queries.by_name(conn, body.exercise)
-    if exercise is None:
-        raise HTTPException(status.HTTP_404_NOT_FOUND, "no such exercise")
+    exercise = exercise_or_404(conn, body.exercise)
     if user_queries.cohort_by_id(conn, body.cohort_id) is None:
         raise HTTPException(status.HTTP_404_NOT_FOUND, "no such cohort")
     if not can_manage_cohort(conn, user, body.cohort_id):

@@ -24,9 +24,15 @@ from fillsim.schemas.api import (
     UserPublic,
 )
 from fillsim.schemas.scores import Band
-from fillsim.server.api.deps import CurrentUser, IdPath, SessionDep, TutorUser, check_sees_student
+from fillsim.server.api.deps import (
+    CurrentUser,
+    IdPath,
+    SessionDep,
+    TutorUser,
+    check_sees_student,
+    exercise_or_404,
+)
 from fillsim.server.api.routes.sessions import attempt_public
-from fillsim.server.store import exercises as exercise_queries
 from fillsim.server.store import reports
 from fillsim.server.store import users as user_queries
 from fillsim.server.store.attempts import FINAL_STATUSES, band_of, numeric_scores
@@ -112,12 +118,7 @@ def _common_band(bands: Counter[str]) -> Band | None:
 
 
 def _exercise_id(conn: sa.Connection, name: str | None) -> int | None:
-    if name is None:
-        return None
-    row = exercise_queries.by_name(conn, name)
-    if row is None:
-        raise HTTPException(status.HTTP_404_NOT_FOUND, f"no exercise named {name!r}")
-    return row.id
+    return None if name is None else exercise_or_404(conn, name).id
 
 
 ExerciseQuery = Annotated[ExerciseName | None, Query(
@@ -161,10 +162,7 @@ def export_cohort_csv(cohort_id: IdPath, conn: SessionDep, user: TutorUser,
                       exercise: ExerciseQuery = None) -> Response:
     cohort = _managed_cohort(conn, user, cohort_id)
     exercise_id = _exercise_id(conn, exercise)
-    students = [s.id for s in reports.cohort_students(conn, cohort_id)]
-    where = attempts.c.student_id.in_(students)
-    if exercise_id is not None:
-        where = sa.and_(where, attempts.c.exercise_id == exercise_id)
-    rows = reports.attempts_with_scores(conn, where, limit=100_000)
+    rows = reports.attempts_with_scores(conn, reports.cohort_attempts(cohort_id, exercise_id),
+                                        limit=100_000)
     suffix = f"-{exercise}" if exercise else ""
     return _csv(_attempt_table(rows), f"cohort-{cohort.id}{suffix}.csv")

@@ -36,11 +36,11 @@ from fillsim.server.api.deps import (
     SessionDep,
     SettingsDep,
     check_sees_student,
+    exercise_or_404,
 )
 from fillsim.server.hub import LiveSession, StudentBusy
 from fillsim.server.settings import Settings
 from fillsim.server.store import attempts as attempt_queries
-from fillsim.server.store import exercises as exercise_queries
 from fillsim.server.store import reports
 from fillsim.server.store import users as user_queries
 from fillsim.server.store.attempts import LIVE_STATUSES
@@ -120,9 +120,7 @@ def start_session(body: SessionStart, conn: SessionDep, user: CurrentUser, hub: 
         if student is None or student.role != Role.STUDENT:
             raise HTTPException(status.HTTP_404_NOT_FOUND, "no such student")
         check_sees_student(conn, user, student.id)
-    exercise = exercise_queries.by_name(conn, body.exercise)
-    if exercise is None or not exercise.available:
-        raise HTTPException(status.HTTP_404_NOT_FOUND, "no such exercise")
+    exercise = exercise_or_404(conn, body.exercise, available_only=True)
     conn.commit()  # the hub writes the attempt on its own connection
     try:
         live, _ = hub.start_session(student.id, student.username, exercise.id, exercise.name,

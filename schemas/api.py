@@ -65,6 +65,27 @@ class PasswordChange(_Request):
     new_password: Password
 
 
+class PasswordReset(_Request):
+    """A new password set by an admin, or by a tutor for one of their students (who has
+    forgotten theirs): no current password, as for PasswordChange."""
+
+    new_password: Password
+
+
+class UserUpdate(_Request):
+    """What a tutor or an admin may change of an account; at least one field. Deactivating
+    keeps every attempt and score of the account: it only refuses its logins and tokens."""
+
+    full_name: str | None = Field(default=None, max_length=200)
+    is_active: bool | None = None
+
+    @model_validator(mode="after")
+    def _something(self) -> UserUpdate:
+        if self.full_name is None and self.is_active is None:
+            raise ValueError("name full_name or is_active")
+        return self
+
+
 class UserPublic(_Reply):
     id: int
     username: str

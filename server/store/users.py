@@ -34,6 +34,21 @@ def set_password(conn: sa.Connection, user_id: int, password_hash: str) -> None:
         password_hash=password_hash, token_version=users.c.token_version + 1))
 
 
+def update_user(conn: sa.Connection, user_id: int, full_name: str | None = None,
+                is_active: bool | None = None) -> None:
+    """Rename or (de)activate an account. Deactivating also refuses every access token
+    issued before it, so reactivating later does not revive them; attempts stay."""
+    values: dict = {}
+    if full_name is not None:
+        values["full_name"] = full_name
+    if is_active is not None:
+        values["is_active"] = is_active
+        if not is_active:
+            values["token_version"] = users.c.token_version + 1
+    if values:
+        conn.execute(users.update().where(users.c.id == user_id).values(**values))
+
+
 def count_admins(conn: sa.Connection) -> int:
     return int(conn.execute(
         sa.select(sa.func.count()).select_from(users).where(users.c.role == "admin")

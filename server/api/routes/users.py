@@ -4,7 +4,15 @@ from __future__ import annotations
 
 import sqlalchemy as sa
 from fastapi import APIRouter, HTTPException, Query, status
-from fillsim.schemas.api import ErrorBody, PasswordChange, Role, UserCreate, UserPublic
+from fillsim.schemas.api import (
+    ErrorBody,
+    PasswordChange,
+    PasswordReset,
+    Role,
+    UserCreate,
+    UserPublic,
+    UserUpdate,
+)
 from fillsim.server.api.deps import (
     CurrentUser,
     IdPath,
@@ -19,6 +27,7 @@ from fillsim.server.store.tables import users
 
 router = APIRouter(prefix="/users", tags=["users"])
 ERRORS = {401: {"model": ErrorBody}, 403: {"model": ErrorBody}, 404: {"model": ErrorBody}}
+MANAGE_ERRORS = {**ERRORS, 409: {"model": ErrorBody}}
 
 
 @router.post("", response_model=UserPublic, status_code=201,
@@ -88,3 +97,46 @@ def read_user(user_id: IdPath, conn: SessionDep, user: CurrentUser) -> sa.Row:
         raise HTTPException(status.HTTP_403_FORBIDDEN, "not one of your students")
     check_sees_student(conn, user, target.id)
     return target
+
+
+def managed_user(conn: sa.Connection, user: sa.Row, user_id: int) -> sa.Row:
+    """The account `user` may manage: any for an admin, a student of one of their cohorts
+    (or themselves) for a tutor. A tutor is told 403 for an unknown id too, as read_user
+    does, so ids of other labs' accounts do not leak."""
+    if user.role == Role.STUDENT:
+        raise HTTPException(status.HTTP_403_FORBIDDEN, "students cannot manage accounts")
+    if user_id == user.id:
+        return user  # the handlers say what one may not do to oneself
+    target = user_queries.by_id(conn, user_id)
+    if user.role == Role.ADMIN:
+        if target is None:
+            raise HTTPException(status.HTTP_404_NOT_FOUND, "no such user")
+        return target
+    if target is None or target.role != Role.STUDENT or not user_queries.tutor_sees_student(
+            conn, user.id, target.id):
+        raise HTTPException(status.HTTP_403_FORBIDDEN, "not one of your students")
+    return target
+
+
+@router.patch("/{user_id}", response_model=UserPublic, responses=MANAGE_ERRORS)
+def update_user(user_id: IdPath, body: UserUpdate, conn: SessionDep, user: CurrentUser) -> sa.Row:
+    """Rename an account, or deactivate it (its logins and tokens are refused at once; its
+    attempts and scores stay in every report) and reactivate it."""
+    target = managed_user(conn, user, user_id)
+    if body.is_active is False and target.id == user.id:
+        raise HTTPException(status.HTTP_409_CONFLICT, "you cannot deactivate your own account")
+    user_queries.update_user(conn, target.id, full_name=body.full_name,
+                             is_active=body.is_active)
+    return user_queries.by_id(conn, target.id)
+
+
+@router.put("/{user_id}/password", status_code=204, responses=MANAGE_ERRORS)
+def reset_user_password(user_id: IdPath, body: PasswordReset, conn: SessionDep,
+                        user: CurrentUser) -> None:
+    """Give an account a new password (a student who forgot theirs). Every token issued
+    before it is refused from now on."""
+    target = managed_user(conn, user, user_id)
+    if target.id == user.id:
+        raise HTTPException(status.HTTP_409_CONFLICT,
+                            "change your own password with PUT /api/users/me/password")
+    user_queries.set_password(conn, target.id, hash_password(body.new_password))

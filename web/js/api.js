@@ -33,6 +33,9 @@ export const OPS = {
   cohortReport: ["cohort_report"],
   cohortCsv: ["export_cohort_csv"],
   users: ["list_users"],
+  createUser: ["create_user"],
+  updateUser: ["update_user"], // rename, deactivate, reactivate
+  resetPassword: ["reset_user_password"],
   startReplay: ["start_replay"], // ReplayStarted: re-simulate a recorded attempt
   replay: ["read_replay"],
   pauseReplay: ["pause_replay"],
@@ -41,9 +44,21 @@ export const OPS = {
   endReplay: ["end_replay"],
 };
 
+/** A readable line of an error detail: FastAPI's 422 lists what is wrong field by field. */
+export function detailText(detail) {
+  if (typeof detail === "string") return detail;
+  if (Array.isArray(detail)) {
+    return detail.map((d) => {
+      const where = (d?.loc ?? []).filter((k) => k !== "body").join(".");
+      return where ? `${where}: ${d?.msg}` : String(d?.msg ?? JSON.stringify(d));
+    }).join("; ");
+  }
+  return JSON.stringify(detail);
+}
+
 export class ApiError extends Error {
   constructor(status, detail) {
-    super(typeof detail === "string" ? detail : JSON.stringify(detail));
+    super(detailText(detail));
     this.status = status;
     this.detail = detail;
   }

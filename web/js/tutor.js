@@ -1,7 +1,8 @@
 // tutor.js: the tutor dashboard. Polls the lab's live sessions, keeps one card per
 // session (live thumbnail, student, exercise, elapsed time, fill/voids/force so far,
 // connection health), opens a session full size on click, assigns exercises to cohorts,
-// starts attempts for students and lists finished attempts with links to their reports.
+// starts attempts for students, manages a cohort's students (roster.js) and lists
+// finished attempts with links to their reports.
 
 import { requireLogin } from "./auth.js";
 import { call } from "./api.js";
@@ -11,6 +12,7 @@ import { hasWebGL2 } from "./webgl.js";
 import { formatTime } from "./hud.js";
 import { overallBand, bandClass } from "./scores.js";
 import { $, initTopbar, fmtDate } from "./page.js";
+import { initRoster } from "./roster.js";
 
 const POLL_MS = 2000;
 const FINAL = new Set(["ended", "idle_ended", "interrupted", "failed"]);
@@ -47,8 +49,9 @@ async function fillForms() {
     option($("#assign-exercise"), e.name, e.title);
     option($("#start-exercise"), e.name, e.title);
   }
-  for (const u of users.filter((x) => x.role === "student")) option($("#start-student"), u.id, u.full_name || u.username);
+  fillStudents(users);
   window.__fillsim.cohorts = cohorts;
+  initRoster(cohorts, async () => fillStudents(await call("users").catch(() => [])));
   $("#assign-form").addEventListener("submit", async (ev) => {
     ev.preventDefault();
     const due = $("#assign-due").value;
@@ -69,6 +72,18 @@ async function fillForms() {
       $("#start-status").textContent = `started ${s.session_id}`;
     } catch (err) { $("#start-status").textContent = err.message; }
   });
+}
+
+// the students an attempt can be started for: active ones only (a deactivated account
+// cannot log in to its session)
+function fillStudents(users) {
+  const select = $("#start-student");
+  const keep = select.value;
+  select.innerHTML = "";
+  for (const u of users.filter((x) => x.role === "student" && x.is_active !== false)) {
+    option(select, u.id, u.full_name || u.username);
+  }
+  if ([...select.options].some((o) => o.value === keep)) select.value = keep;
 }
 
 async function refreshAssignments() {

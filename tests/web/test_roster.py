@@ -1,0 +1,82 @@
+"""The tutor dashboard's Students card, in real Chromium against the real hub: the tutor
+adds a student to their cohort, gives them a new password, deactivates them (their login
+is refused, the start-attempt list drops them) and reactivates them; each step checked
+against the hub over HTTP, not only in the page."""
+
+from __future__ import annotations
+
+import httpx
+import pytest
+
+from .conftest import PASSWORD
+from .test_browser import login, new_page
+
+pytestmark = pytest.mark.browser
+
+NEW = "qa-roster-new"
+NEW_PASSWORD = "roster-new-pass-9"
+
+
+def _login_status(lab, username: str, password: str) -> int:
+    return httpx.post(f"{lab.base_url}/api/auth/token", timeout=30,
+                      data={"username": username, "password": password}).status_code
+
+
+def _start_options(page) -> list[str]:
+    return page.eval_on_selector_all("#start-student option", "os => os.map(o => o.textContent)")
+
+
+def test_a_tutor_manages_a_cohorts_students(lab, browser, shots):
+    page = new_page(browser, errors := [])
+    try:
+        login(page, lab.base_url, "tutor")
+        page.wait_for_url("**/tutor.html*")
+        page.wait_for_selector("#students tr[data-user='student']", timeout=30_000)
+        assert "Ada Student" in page.text_content("#students tr[data-user='student']")
+
+        page.fill("#new-username", NEW)
+        page.fill("#new-fullname", "QA Roster")
+        page.fill("#new-password", PASSWORD)
+        page.click("#add-student-form button[type=submit]")
+        row = f"#students tr[data-user='{NEW}']"
+        page.wait_for_selector(row, timeout=15_000)
+        assert "added QA Roster" in page.text_content("#roster-status")
+        assert _login_status(lab, NEW, PASSWORD) == 200
+        page.wait_for_function(
+            "() => [...document.querySelectorAll('#start-student option')]"
+            ".some(o => o.textContent === 'QA Roster')", timeout=10_000)
+
+        page.fill("#new-username", "student")  # taken: the hub's reason is shown
+        page.fill("#new-password", PASSWORD)
+        page.click("#add-student-form button[type=submit]")
+        page.wait_for_function(
+            "() => document.querySelector('#roster-status').textContent.includes('taken')",
+            timeout=10_000)
+
+        page.click(f"{row} button.reset")
+        page.fill("#reset-password", NEW_PASSWORD)
+        page.click("#password-form button[type=submit]")
+        page.wait_for_function(
+            "() => document.querySelector('#roster-status').textContent"
+            ".startsWith('new password set for QA Roster')", timeout=10_000)
+        assert page.is_hidden("#password-form")
+        assert _login_status(lab, NEW, PASSWORD) == 401
+        assert _login_status(lab, NEW, NEW_PASSWORD) == 200
+
+        page.once("dialog", lambda d: d.accept())
+        page.click(f"{row} button.deactivate")
+        page.wait_for_selector(f"{row}.inactive", timeout=10_000)
+        assert "deactivated" in page.text_content(row)
+        assert _login_status(lab, NEW, NEW_PASSWORD) == 401
+        page.wait_for_function(
+            "() => ![...document.querySelectorAll('#start-student option')]"
+            ".some(o => o.textContent === 'QA Roster')", timeout=10_000)
+        shots(page, "tutor-roster")
+
+        page.click(f"{row} button.reactivate")
+        page.wait_for_selector(f"{row}:not(.inactive)", timeout=10_000)
+        assert _login_status(lab, NEW, NEW_PASSWORD) == 200
+        assert "QA Roster" in _start_options(page)
+        assert not errors, errors
+    finally:
+        page.close()

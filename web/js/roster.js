@@ -1,0 +1,105 @@
+// roster.js: the tutor dashboard's "Students" card: the students of one of the tutor's
+// cohorts, adding a student to it, a new password for one who forgot theirs, and
+// deactivating (logins refused, every attempt kept in the reports) or reactivating.
+
+import { call } from "./api.js";
+import { $ } from "./page.js";
+
+/**
+ * Fill the card for these cohorts. onChange() runs after a student was added or
+ * (de)activated, so other lists of students on the page can follow.
+ */
+export function initRoster(cohorts, onChange = () => {}) {
+  const select = $("#roster-cohort");
+  for (const c of cohorts) {
+    const o = document.createElement("option");
+    o.value = c.id; o.textContent = c.name;
+    select.appendChild(o);
+  }
+  const status = (text) => { $("#roster-status").textContent = text; };
+  const cohortId = () => Number(select.value);
+  let resetFor = null; // the student the password form is open for
+
+  async function refresh() {
+    const body = $("#students tbody");
+    body.innerHTML = "";
+    if (!select.value) { $("#no-students").hidden = false; return; }
+    const detail = await call("cohort", { params: { cohort_id: cohortId() } });
+    const students = detail.members.filter((m) => m.role === "student");
+    $("#no-students").hidden = students.length > 0;
+    for (const s of students) body.appendChild(row(s));
+  }
+
+  function row(s) {
+    const tr = document.createElement("tr");
+    tr.dataset.user = s.username;
+    for (const v of [s.full_name || "–", s.username, s.is_active ? "active" : "deactivated"]) {
+      tr.insertCell().textContent = v;
+    }
+    if (!s.is_active) tr.className = "inactive";
+    const actions = tr.insertCell();
+    const pw = button("New password", "reset", () => openReset(s));
+    const toggle = s.is_active
+      ? button("Deactivate", "deactivate danger", () => setActive(s, false))
+      : button("Reactivate", "reactivate", () => setActive(s, true));
+    actions.append(pw, " ", toggle);
+    return tr;
+  }
+
+  function button(text, cls, onClick) {
+    const b = document.createElement("button");
+    b.type = "button"; b.textContent = text; b.className = cls;
+    b.addEventListener("click", onClick);
+    return b;
+  }
+
+  async function setActive(s, active) {
+    const who = s.full_name || s.username;
+    if (!active && !confirm(`Deactivate ${who}? They can no longer log in; their attempts stay in the reports.`)) return;
+    try {
+      await call("updateUser", { params: { user_id: s.id }, body: { is_active: active } });
+      status(`${who} ${active ? "reactivated" : "deactivated"}`);
+      await refresh();
+      onChange();
+    } catch (err) { status(err.message); }
+  }
+
+  function openReset(s) {
+    resetFor = s;
+    $("#password-for").textContent = `New password for ${s.full_name || s.username}`;
+    $("#password-form").hidden = false;
+    $("#reset-password").value = "";
+    $("#reset-password").focus();
+  }
+
+  $("#password-cancel").addEventListener("click", () => { $("#password-form").hidden = true; resetFor = null; });
+  $("#password-form").addEventListener("submit", async (ev) => {
+    ev.preventDefault();
+    if (!resetFor) return;
+    const who = resetFor.full_name || resetFor.username;
+    try {
+      await call("resetPassword", { params: { user_id: resetFor.id },
+        body: { new_password: $("#reset-password").value } });
+      $("#password-form").hidden = true;
+      resetFor = null;
+      status(`new password set for ${who}: their earlier logins are signed out`);
+    } catch (err) { status(err.message); }
+  });
+
+  $("#add-student-form").addEventListener("submit", async (ev) => {
+    ev.preventDefault();
+    try {
+      const u = await call("createUser", { body: {
+        username: $("#new-username").value.trim(), full_name: $("#new-fullname").value.trim(),
+        password: $("#new-password").value, role: "student", cohort_id: cohortId(),
+      } });
+      $("#add-student-form").reset();
+      status(`added ${u.full_name || u.username}`);
+      await refresh();
+      onChange();
+    } catch (err) { status(err.message); }
+  });
+
+  select.addEventListener("change", () => { status(""); refresh().catch((err) => status(err.message)); });
+  return refresh().catch((err) => status(err.message));
+}

@@ -80,3 +80,60 @@ def test_a_tutor_manages_a_cohorts_students(lab, browser, shots):
         assert not errors, errors
     finally:
         page.close()
+
+
+def test_a_new_tutor_makes_a_cohort_and_fills_it(lab, browser):
+    """A tutor without a cohort yet (start of term) is told so, makes one, and the new
+    cohort is picked here and offered for assignments."""
+    with lab.client("admin") as c:
+        r = c.post("/api/users", json={"username": "qa-roster-tutor", "password": PASSWORD,
+                                       "role": "tutor"})
+        assert r.status_code == 201, r.text
+    page = new_page(browser, errors := [])
+    try:
+        login(page, lab.base_url, "qa-roster-tutor")
+        page.wait_for_url("**/tutor.html*")
+        page.wait_for_selector("#no-students:not([hidden])", timeout=30_000)
+        assert "make one below" in page.text_content("#no-students")
+        assert page.is_hidden("#add-student-form")
+        page.fill("#new-cohort", "qa-roster-year-1")
+        page.click("#new-cohort-form button[type=submit]")
+        page.wait_for_selector("#add-student-form:not([hidden])", timeout=10_000)
+        assert page.eval_on_selector("#roster-cohort",
+                                     "s => s.selectedOptions[0].textContent") == "qa-roster-year-1"
+        assert "qa-roster-year-1" in page.eval_on_selector_all(
+            "#assign-cohort option", "os => os.map(o => o.textContent)")
+        assert page.is_hidden("#new-role-label")  # a tutor adds students only
+        page.fill("#new-username", "qa-roster-first")
+        page.fill("#new-password", PASSWORD)
+        page.click("#add-student-form button[type=submit]")
+        page.wait_for_selector("#students tr[data-user='qa-roster-first']", timeout=10_000)
+        with lab.client("qa-roster-tutor") as c:
+            cohort = next(x for x in c.get("/api/cohorts").json()
+                          if x["name"] == "qa-roster-year-1")
+            members = c.get(f"/api/cohorts/{cohort['id']}").json()["members"]
+        assert {m["username"]: m["role"] for m in members} == {
+            "qa-roster-tutor": "tutor", "qa-roster-first": "student"}
+        assert not errors, errors
+    finally:
+        page.close()
+
+
+def test_an_admin_sees_and_adds_a_cohorts_tutors(lab, browser):
+    page = new_page(browser, errors := [])
+    try:
+        login(page, lab.base_url, "admin")
+        page.wait_for_url("**/tutor.html*")
+        page.select_option("#roster-cohort", label="year-2")
+        page.wait_for_selector("#students tr[data-user='tutor']", timeout=30_000)
+        assert "tutor · active" in page.text_content("#students tr[data-user='tutor']")
+        page.fill("#new-username", "qa-roster-cotutor")
+        page.fill("#new-password", PASSWORD)
+        page.select_option("#new-role", "tutor")
+        page.click("#add-student-form button[type=submit]")
+        page.wait_for_selector("#students tr[data-user='qa-roster-cotutor']", timeout=10_000)
+        with lab.client("qa-roster-cotutor") as c:  # logs in, and teaches year-2
+            assert "year-2" in [x["name"] for x in c.get("/api/cohorts").json()]
+        assert not errors, errors
+    finally:
+        page.close()

@@ -13,6 +13,7 @@ export const OPS = {
   exercise: ["read_exercise"],
   cohorts: ["list_cohorts"],
   cohort: ["read_cohort"],
+  createCohort: ["create_cohort"],
   assign: ["create_assignment"],
   assignments: ["list_assignments"],
   startSession: ["start_session"],

@@ -1,21 +1,26 @@
 // roster.js: the tutor dashboard's "Students" card: the students of one of the tutor's
 // cohorts, adding a student to it, a new password for one who forgot theirs, and
-// deactivating (logins refused, every attempt kept in the reports) or reactivating.
+// deactivating (logins refused, every attempt kept in the reports) or reactivating; a
+// new cohort. An admin sees and adds the cohort's tutors there too.
 
 import { call } from "./api.js";
 import { $ } from "./page.js";
 
+function addOption(select, value, text) {
+  const o = document.createElement("option");
+  o.value = value; o.textContent = text;
+  select.appendChild(o);
+}
+
 /**
- * Fill the card for these cohorts. onChange() runs after a student was added or
- * (de)activated, so other lists of students on the page can follow.
+ * Fill the card for these cohorts. onChange(cohort?) runs after a member was added or
+ * (de)activated, or a cohort made, so the page's other lists can follow.
  */
-export function initRoster(cohorts, onChange = () => {}) {
+export function initRoster(cohorts, role, onChange = () => {}) {
   const select = $("#roster-cohort");
-  for (const c of cohorts) {
-    const o = document.createElement("option");
-    o.value = c.id; o.textContent = c.name;
-    select.appendChild(o);
-  }
+  const admin = role === "admin";
+  for (const c of cohorts) addOption(select, c.id, c.name);
+  $("#new-role-label").hidden = !admin;
   const status = (text) => { $("#roster-status").textContent = text; };
   const cohortId = () => Number(select.value);
   let resetFor = null; // the student the password form is open for
@@ -23,17 +28,26 @@ export function initRoster(cohorts, onChange = () => {}) {
   async function refresh() {
     const body = $("#students tbody");
     body.innerHTML = "";
-    if (!select.value) { $("#no-students").hidden = false; return; }
+    $("#add-student-form").hidden = !select.value;
+    if (!select.value) {
+      $("#no-students").textContent = "No cohort yet: make one below.";
+      $("#no-students").hidden = false;
+      return;
+    }
+    $("#no-students").textContent = "No students in this cohort yet.";
     const detail = await call("cohort", { params: { cohort_id: cohortId() } });
-    const students = detail.members.filter((m) => m.role === "student");
-    $("#no-students").hidden = students.length > 0;
-    for (const s of students) body.appendChild(row(s));
+    // a tutor manages the students; an admin every member (tutors first)
+    const shown = detail.members.filter((m) => m.role === "student" || (admin && m.role === "tutor"))
+      .sort((a, b) => (a.role === b.role ? 0 : a.role === "tutor" ? -1 : 1));
+    $("#no-students").hidden = shown.length > 0;
+    for (const s of shown) body.appendChild(row(s));
   }
 
   function row(s) {
     const tr = document.createElement("tr");
     tr.dataset.user = s.username;
-    for (const v of [s.full_name || "–", s.username, s.is_active ? "active" : "deactivated"]) {
+    const state = s.is_active ? "active" : "deactivated";
+    for (const v of [s.full_name || "–", s.username, s.role === "student" ? state : `${s.role} · ${state}`]) {
       tr.insertCell().textContent = v;
     }
     if (!s.is_active) tr.className = "inactive";
@@ -91,12 +105,26 @@ export function initRoster(cohorts, onChange = () => {}) {
     try {
       const u = await call("createUser", { body: {
         username: $("#new-username").value.trim(), full_name: $("#new-fullname").value.trim(),
-        password: $("#new-password").value, role: "student", cohort_id: cohortId(),
+        password: $("#new-password").value, role: admin ? $("#new-role").value : "student",
+        cohort_id: cohortId(),
       } });
       $("#add-student-form").reset();
       status(`added ${u.full_name || u.username}`);
       await refresh();
       onChange();
+    } catch (err) { status(err.message); }
+  });
+
+  $("#new-cohort-form").addEventListener("submit", async (ev) => {
+    ev.preventDefault();
+    try {
+      const c = await call("createCohort", { body: { name: $("#new-cohort").value.trim() } });
+      addOption(select, c.id, c.name);
+      select.value = String(c.id);
+      $("#new-cohort-form").reset();
+      status(`cohort ${c.name} made: add its students below`);
+      await refresh();
+      onChange(c);
     } catch (err) { status(err.message); }
   });
 

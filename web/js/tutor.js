@@ -51,7 +51,10 @@ async function fillForms() {
   }
   fillStudents(users);
   window.__fillsim.cohorts = cohorts;
-  initRoster(cohorts, async () => fillStudents(await call("users").catch(() => [])));
+  initRoster(cohorts, auth.role, async (cohort) => {
+    if (cohort) option($("#assign-cohort"), cohort.id, cohort.name);
+    fillStudents(await call("users").catch(() => []));
+  });
   $("#assign-form").addEventListener("submit", async (ev) => {
     ev.preventDefault();
     const due = $("#assign-due").value;

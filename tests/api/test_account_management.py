@@ -83,13 +83,16 @@ def test_deactivating_refuses_logins_and_keeps_the_attempts(lab):
     with lab.client("tutor") as c:
         r = c.post("/api/sessions", json={"exercise": "box_practice", "student_id": sid})
         assert r.status_code == 201, r.text
-        attempt = r.json()["attempt_id"]
+        attempt, session = r.json()["attempt_id"], r.json()["session_id"]
         r = c.patch(f"/api/users/{sid}", json={"is_active": False})
         assert r.status_code == 200, r.text
         assert r.json()["is_active"] is False
     assert _me(lab, token) == 401
     assert _login_status(lab, "leaver", PASSWORD) == 401
     with lab.client("tutor") as c:
+        # its live attempt was ended (its haptic client's token would drive it on)
+        ended = c.get(f"/api/sessions/{session}").json()
+        assert ended["attempt"]["status"] == "ended", ended
         # still listed for the tutor, with the attempt in the student's report
         listed = {u["username"]: u for u in c.get("/api/users").json()}
         assert listed["leaver"]["is_active"] is False

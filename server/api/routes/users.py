@@ -15,6 +15,7 @@ from fillsim.schemas.api import (
 )
 from fillsim.server.api.deps import (
     CurrentUser,
+    HubDep,
     IdPath,
     SessionDep,
     can_manage_cohort,
@@ -22,6 +23,7 @@ from fillsim.server.api.deps import (
     unprocessable,
 )
 from fillsim.server.api.security import hash_password, verify_password
+from fillsim.server.hub.errors import HubError
 from fillsim.server.store import users as user_queries
 from fillsim.server.store.tables import users
 
@@ -119,15 +121,31 @@ def managed_user(conn: sa.Connection, user: sa.Row, user_id: int) -> sa.Row:
 
 
 @router.patch("/{user_id}", response_model=UserPublic, responses=MANAGE_ERRORS)
-def update_user(user_id: IdPath, body: UserUpdate, conn: SessionDep, user: CurrentUser) -> sa.Row:
-    """Rename an account, or deactivate it (its logins and tokens are refused at once; its
-    attempts and scores stay in every report) and reactivate it."""
+def update_user(user_id: IdPath, body: UserUpdate, conn: SessionDep, user: CurrentUser,
+                hub: HubDep) -> sa.Row:
+    """Rename an account, or deactivate it (its logins and tokens are refused at once, a
+    live attempt of it is ended and scored as it stands; its attempts and scores stay in
+    every report) and reactivate it."""
     target = managed_user(conn, user, user_id)
     if body.is_active is False and target.id == user.id:
         raise HTTPException(status.HTTP_409_CONFLICT, "you cannot deactivate your own account")
     user_queries.update_user(conn, target.id, full_name=body.full_name,
                              is_active=body.is_active)
+    if body.is_active is False:
+        conn.commit()  # not holding SQLite's write lock over the worker's round trip
+        _end_live_attempt(hub, target.id)
     return user_queries.by_id(conn, target.id)
+
+
+def _end_live_attempt(hub, user_id: int) -> None:
+    # Its haptic client's session token would go on driving it otherwise.
+    live = hub.registry.of_student(user_id)
+    if live is None:
+        return
+    try:
+        hub.command(live.session_id, "end")
+    except HubError:
+        pass  # it ended meanwhile, or its worker is gone (the hub records it interrupted)
 
 
 @router.put("/{user_id}/password", status_code=204, responses=MANAGE_ERRORS)

@@ -33,6 +33,8 @@ def test_a_tutor_manages_a_cohorts_students(lab, browser, shots):
         page.wait_for_url("**/tutor.html*")
         page.wait_for_selector("#students tr[data-user='student']", timeout=30_000)
         assert "Ada Student" in page.text_content("#students tr[data-user='student']")
+        assert page.get_attribute("#students tr[data-user='student'] a", "href") == \
+            f"/report.html?student={lab.ids['student']}"
 
         page.fill("#new-username", NEW)
         page.fill("#new-fullname", "QA Roster")

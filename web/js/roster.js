@@ -52,6 +52,12 @@ export function initRoster(cohorts, role, onChange = () => {}) {
     }
     if (!s.is_active) tr.className = "inactive";
     const actions = tr.insertCell();
+    if (s.role === "student") {
+      const link = document.createElement("a");
+      link.href = `/report.html?student=${s.id}`;
+      link.textContent = "report";
+      actions.append(link, " ");
+    }
     const pw = button("New password", "reset", () => openReset(s));
     const toggle = s.is_active
       ? button("Deactivate", "deactivate danger", () => setActive(s, false))

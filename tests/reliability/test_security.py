@@ -79,6 +79,14 @@ def test_passwords_never_stored_or_logged_in_clear(tmp_path):
         served.login("bob", new)
         with pytest.raises(httpx.HTTPStatusError):
             served.login("bob", students["bob"].password)
+        # and one set by the admin for a student who forgot theirs
+        reset = "reset-Pa55-" + os.urandom(6).hex()
+        secrets_used["reset"] = reset
+        with served.client(served.admin_jwt) as c:
+            r = c.put(f"/api/users/{students['bob'].user_id}/password",
+                      json={"new_password": reset})
+            assert r.status_code == 204, r.text
+        served.login("bob", reset)
         # A lab PC's client logs in with FILLSIM_PASSWORD, starts its own attempt and
         # holds the tool for 3 s (the one-keyframe trajectory repeated: it would end at
         # once, before the server's first answer, and the client exit 4 for that).

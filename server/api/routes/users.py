@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import logging
+
 import sqlalchemy as sa
 from fastapi import APIRouter, HTTPException, Query, status
 from fillsim.schemas.api import (
@@ -27,6 +29,7 @@ from fillsim.server.hub.errors import HubError
 from fillsim.server.store import users as user_queries
 from fillsim.server.store.tables import users
 
+log = logging.getLogger(__name__)
 router = APIRouter(prefix="/users", tags=["users"])
 ERRORS = {401: {"model": ErrorBody}, 403: {"model": ErrorBody}, 404: {"model": ErrorBody}}
 MANAGE_ERRORS = {**ERRORS, 409: {"model": ErrorBody}}
@@ -131,6 +134,9 @@ def update_user(user_id: IdPath, body: UserUpdate, conn: SessionDep, user: Curre
         raise HTTPException(status.HTTP_409_CONFLICT, "you cannot deactivate your own account")
     user_queries.update_user(conn, target.id, full_name=body.full_name,
                              is_active=body.is_active)
+    if body.is_active is not None and body.is_active != target.is_active:
+        log.info("%s %r %s %s %r", user.role, user.username,
+                 "reactivated" if body.is_active else "deactivated", target.role, target.username)
     if body.is_active is False:
         conn.commit()  # not holding SQLite's write lock over the worker's round trip
         _end_live_attempt(hub, target.id)
@@ -158,3 +164,5 @@ def reset_user_password(user_id: IdPath, body: PasswordReset, conn: SessionDep,
         raise HTTPException(status.HTTP_409_CONFLICT,
                             "change your own password with PUT /api/users/me/password")
     user_queries.set_password(conn, target.id, hash_password(body.new_password))
+    log.info("%s %r set a new password for %s %r", user.role, user.username, target.role,
+             target.username)  # never the password

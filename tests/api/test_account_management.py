@@ -88,7 +88,11 @@ def test_deactivating_refuses_logins_and_keeps_the_attempts(lab):
         assert r.status_code == 200, r.text
         assert r.json()["is_active"] is False
     assert _me(lab, token) == 401
-    assert _login_status(lab, "leaver", PASSWORD) == 401
+    # told why, with the right password only (a wrong one reveals nothing)
+    r = httpx.post(f"{lab.base_url}/api/auth/token", timeout=30,
+                   data={"username": "leaver", "password": PASSWORD})
+    assert r.status_code == 403 and "deactivated" in r.json()["detail"]
+    assert _login_status(lab, "leaver", "not-the-password") == 401
     with lab.client("tutor") as c:
         # its live attempt was ended (its haptic client's token would drive it on)
         ended = c.get(f"/api/sessions/{session}").json()

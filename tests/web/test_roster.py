@@ -69,11 +69,20 @@ def test_a_tutor_manages_a_cohorts_students(lab, browser, shots):
         page.click(f"{row} button.deactivate")
         page.wait_for_selector(f"{row}.inactive", timeout=10_000)
         assert "deactivated" in page.text_content(row)
-        assert _login_status(lab, NEW, NEW_PASSWORD) == 401
+        assert _login_status(lab, NEW, NEW_PASSWORD) == 403
         page.wait_for_function(
             "() => ![...document.querySelectorAll('#start-student option')]"
             ".some(o => o.textContent === 'QA Roster')", timeout=10_000)
         shots(page, "tutor-roster")
+        other = new_page(browser, errors)  # the student at a lab PC is told why
+        other.goto(f"{lab.base_url}/index.html")
+        other.fill("#username", NEW)
+        other.fill("#password", NEW_PASSWORD)
+        other.click("#login-button")
+        other.wait_for_function(
+            "() => document.querySelector('#login-error').textContent.includes('deactivated')",
+            timeout=10_000)
+        other.close()
 
         page.click(f"{row} button.reactivate")
         page.wait_for_selector(f"{row}:not(.inactive)", timeout=10_000)

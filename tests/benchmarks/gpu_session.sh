@@ -61,7 +61,9 @@ rm -f fillsim/server
 left=$((CALL_S - SECONDS - 70))
 secs=$(( left > 300 ? 300 : left ))
 echo "load run: ${CLIENTS:-32} clients x ${secs} s (at ${SECONDS} s of the call)"
-if [ "$secs" -ge 60 ]; then
+if [ ! -d .whl ]; then
+  echo "load run skipped: .whl (the server's wheels) not carried"
+elif [ "$secs" -ge 60 ]; then
   LOAD_NOTES="${secs} s instead of 600: the rest of one device call, all this session had left" \
   SECONDS_RUN="$secs" START_WATCH_S=$((CALL_S - SECONDS)) bash tests/benchmarks/gpu_load.sh start \
     | tail -30

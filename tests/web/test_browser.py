@@ -105,8 +105,11 @@ def test_live_view_keeps_its_drawing_buffer_only_when_asked(lab, browser, studen
 def test_frames_keep_arriving(student_page):
     page = student_page
     first = page.evaluate("[window.__fillsim.frames, window.__fillsim.lastFrame.seq]")
-    page.wait_for_timeout(2000)
-    later = page.evaluate("[window.__fillsim.frames, window.__fillsim.lastFrame.seq]")
+    # a stream, not a rate: on a CPU worker of a busy 2-core box frames come a few a second
+    try:
+        page.wait_for_function(f"window.__fillsim.frames > {first[0] + 5}", timeout=10_000)
+    finally:
+        later = page.evaluate("[window.__fillsim.frames, window.__fillsim.lastFrame.seq]")
     assert later[0] > first[0] + 5, f"frames {first} -> {later}"
     assert later[1] > first[1]
     # the page acknowledges what it applied (the hub's flow control), and the hub took it

@@ -45,6 +45,11 @@ class Hub:
         headers = {"Authorization": f"Bearer {self.tokens[who]}"} if who else {}
         return httpx.Client(base_url=self.base_url, headers=headers, timeout=30)
 
+    def me_status(self, token: str) -> int:
+        """What GET /api/users/me answers this bearer token: 200 while it holds."""
+        return httpx.get(f"{self.base_url}/api/users/me", timeout=30,
+                         headers={"Authorization": f"Bearer {token}"}).status_code
+
     def login(self, username: str, password: str) -> str:
         r = httpx.post(f"{self.base_url}/api/auth/token",
                        data={"username": username, "password": password}, timeout=30)

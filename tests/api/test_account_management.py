@@ -18,10 +18,6 @@ def lab(tmp_path_factory):
         yield hub
 
 
-def _me(hub, token: str) -> int:
-    return httpx.get(f"{hub.base_url}/api/users/me", timeout=30,
-                     headers={"Authorization": f"Bearer {token}"}).status_code
-
 
 def _login_status(hub, username: str, password: str) -> int:
     return httpx.post(f"{hub.base_url}/api/auth/token", timeout=30,
@@ -42,9 +38,9 @@ def test_a_tutor_gives_their_student_a_new_password(lab):
     with lab.client("tutor") as c:
         r = c.put(f"/api/users/{sid}/password", json={"new_password": NEW_PASSWORD})
     assert r.status_code == 204, r.text
-    assert _me(lab, old_token) == 401  # a lab PC still logged in as the student is out
+    assert lab.me_status(old_token) == 401  # a lab PC still logged in as the student is out
     assert _login_status(lab, "forgetful", PASSWORD) == 401
-    assert _me(lab, lab.login("forgetful", NEW_PASSWORD)) == 200
+    assert lab.me_status(lab.login("forgetful", NEW_PASSWORD)) == 200
 
 
 def test_who_may_set_whose_password(lab):
@@ -65,7 +61,7 @@ def test_who_may_set_whose_password(lab):
         assert r.status_code == 422
         assert c.put(f"/api/users/{lab.ids['bob']}/password",
                      json={"new_password": NEW_PASSWORD, "extra": 1}).status_code == 422
-    assert _me(lab, lab.tokens["bob"]) == 200  # none of the refused requests touched bob
+    assert lab.me_status(lab.tokens["bob"]) == 200  # none of the refused requests touched bob
 
 
 def test_an_admin_resets_a_tutors_password(lab):
@@ -73,7 +69,7 @@ def test_an_admin_resets_a_tutors_password(lab):
     with lab.client("admin") as c:
         assert c.put(f"/api/users/{tid}/password",
                      json={"new_password": NEW_PASSWORD}).status_code == 204
-    assert _me(lab, lab.tokens["tutor2"]) == 401
+    assert lab.me_status(lab.tokens["tutor2"]) == 401
     lab.tokens["tutor2"] = lab.login("tutor2", NEW_PASSWORD)
 
 
@@ -87,7 +83,7 @@ def test_deactivating_refuses_logins_and_keeps_the_attempts(lab):
         r = c.patch(f"/api/users/{sid}", json={"is_active": False})
         assert r.status_code == 200, r.text
         assert r.json()["is_active"] is False
-    assert _me(lab, token) == 401
+    assert lab.me_status(token) == 401
     # told why, with the right password only (a wrong one reveals nothing)
     r = httpx.post(f"{lab.base_url}/api/auth/token", timeout=30,
                    data={"username": "leaver", "password": PASSWORD})
@@ -104,8 +100,8 @@ def test_deactivating_refuses_logins_and_keeps_the_attempts(lab):
         assert attempt in [a["attempt_id"] for a in report["attempts"]]
         r = c.patch(f"/api/users/{sid}", json={"is_active": True})
         assert r.status_code == 200 and r.json()["is_active"] is True
-    assert _me(lab, token) == 401  # the token of before stays refused
-    assert _me(lab, lab.login("leaver", PASSWORD)) == 200
+    assert lab.me_status(token) == 401  # the token of before stays refused
+    assert lab.me_status(lab.login("leaver", PASSWORD)) == 200
 
 
 def test_renaming_and_the_rules_of_an_update(lab):
@@ -125,4 +121,5 @@ def test_renaming_and_the_rules_of_an_update(lab):
         assert r.status_code == 409 and "your own account" in r.json()["detail"]
         assert c.get("/api/users/me").status_code == 200
         assert c.patch("/api/users/999999", json={"full_name": "n"}).status_code == 404
-    assert _me(lab, lab.tokens["carol"]) == 200 and _me(lab, lab.tokens["tutor2"]) == 200
+    assert lab.me_status(lab.tokens["carol"]) == 200
+    assert lab.me_status(lab.tokens["tutor2"]) == 200

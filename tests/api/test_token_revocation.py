@@ -22,10 +22,6 @@ def lab(tmp_path_factory):
         yield hub
 
 
-def _me(hub, token: str) -> int:
-    return httpx.get(f"{hub.base_url}/api/users/me", timeout=30,
-                     headers={"Authorization": f"Bearer {token}"}).status_code
-
 
 def _ws(hub, path: str, token: str) -> str:
     return hub.base_url.replace("http://", "ws://") + f"{path}?token={token}"
@@ -40,12 +36,12 @@ def _closed_with(ws) -> int:
 
 def test_logout_refuses_that_token_only(lab):
     first, second = lab.login("bob", PASSWORD), lab.login("bob", PASSWORD)
-    assert _me(lab, first) == 200
+    assert lab.me_status(first) == 200
     r = httpx.post(f"{lab.base_url}/api/auth/logout", timeout=30,
                    headers={"Authorization": f"Bearer {first}"})
     assert r.status_code == 204, r.text
-    assert _me(lab, first) == 401
-    assert _me(lab, second) == 200  # the lab PC's client token of the same user goes on
+    assert lab.me_status(first) == 401
+    assert lab.me_status(second) == 200  # the lab PC's client token of the same user goes on
     r = httpx.post(f"{lab.base_url}/api/auth/logout", timeout=30,
                    headers={"Authorization": f"Bearer {first}"})
     assert r.status_code == 401
@@ -60,11 +56,11 @@ def test_password_change_refuses_every_older_token(lab):
                   headers={"Authorization": f"Bearer {browser}"},
                   json={"current_password": PASSWORD, "new_password": "a-new-password-2"})
     assert r.status_code == 204, r.text
-    assert _me(lab, browser) == 401 and _me(lab, client) == 401
+    assert lab.me_status(browser) == 401 and lab.me_status(client) == 401
     with pytest.raises(httpx.HTTPStatusError):
         lab.login("dora", PASSWORD)
     fresh = lab.login("dora", "a-new-password-2")
-    assert _me(lab, fresh) == 200
+    assert lab.me_status(fresh) == 200
 
 
 def test_a_token_of_the_old_format_is_refused(lab):
@@ -72,7 +68,7 @@ def test_a_token_of_the_old_format_is_refused(lab):
     now = int(time.time())
     old = jwt.encode({"sub": str(lab.ids["alice"]), "role": "student", "iat": now,
                       "exp": now + 3600}, lab.settings.secret_key, algorithm="HS256")
-    assert _me(lab, old) == 401
+    assert lab.me_status(old) == 401
 
 
 def test_sockets_and_credentials_refuse_a_logged_out_token(lab, monkeypatch):

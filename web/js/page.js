@@ -27,5 +27,12 @@ export function fmtDate(epochS) {
   return new Date(epochS * 1000).toLocaleString(undefined, { dateStyle: "short", timeStyle: "short" });
 }
 
+/** A due date: the tutor picks a day, stored as its UTC midnight, so shown as a UTC day
+ *  (local time would show the evening before west of Greenwich). */
+export function fmtDay(epochS) {
+  if (!epochS) return "–";
+  return new Date(epochS * 1000).toLocaleDateString(undefined, { timeZone: "UTC", dateStyle: "medium" });
+}
+
 /** Session-id path parameters under the spellings a route may use. */
 export const sidParams = (sid) => ({ session_id: sid, sid });

@@ -16,7 +16,8 @@ import { forceRange } from "./clinical.js";
 import { requireWebGL } from "./webgl.js";
 import { defaultLightPose } from "./light_pose.js";
 import { COLOR_BY_CURE, COLOR_BY_INCREMENT } from "./paste_material.js";
-import { $, initTopbar, showError, sidParams } from "./page.js";
+import { $, initTopbar, showError, sidParams, fmtDate, fmtDay } from "./page.js";
+import { assignedExercises, assignedLine } from "./assigned.js";
 
 const LIVE_STATUSES = new Set(["running", "paused"]);
 const CURE_SHOW_S = 3;
@@ -63,6 +64,7 @@ async function pickAndStart() {
     o.textContent = `${e.title} (${e.material})`;
     select.appendChild(o);
   }
+  await showAssigned(exercises, select);
   $("#picker").hidden = false;
   return new Promise((resolve) => {
     $("#start-form").addEventListener("submit", async (ev) => {
@@ -77,6 +79,33 @@ async function pickAndStart() {
       }
     });
   });
+}
+
+// The tutors' assignments above the picker; the most pressing one preselected, a click
+// on one picks it. Without any (or when they cannot be read) the picker is as before.
+async function showAssigned(exercises, select) {
+  let rows = [];
+  try {
+    const [assignments, attempts] = await Promise.all([
+      call("assignments"), call("sessions", { query: { limit: 500 } })]);
+    const own = (attempts ?? []).filter((a) => a.student_id === auth.userId);
+    rows = assignedExercises(assignments ?? [], own, exercises, Date.now() / 1000);
+  } catch (err) {
+    console.warn("FillSim: no assignments", err);
+  }
+  const list = $("#assigned-list");
+  list.innerHTML = "";
+  $("#assigned").hidden = rows.length === 0;
+  for (const r of rows) {
+    const li = document.createElement("li");
+    li.dataset.exercise = r.exercise;
+    li.className = r.done ? "done" : r.overdue ? "overdue" : "todo";
+    li.textContent = assignedLine(r, fmtDay, fmtDate);
+    li.addEventListener("click", () => { select.value = r.exercise; });
+    list.appendChild(li);
+  }
+  const next = rows.find((r) => !r.done);
+  if (next) select.value = next.exercise;
 }
 
 async function runSession(wire, sid, watching) {

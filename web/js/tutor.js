@@ -11,7 +11,7 @@ import { ThumbnailGrid } from "./thumbnails.js";
 import { hasWebGL2 } from "./webgl.js";
 import { formatTime } from "./hud.js";
 import { overallBand, bandClass } from "./scores.js";
-import { $, initTopbar, fmtDate } from "./page.js";
+import { $, initTopbar, fmtDate, fmtDay } from "./page.js";
 import { initRoster } from "./roster.js";
 
 const POLL_MS = 2000;
@@ -96,7 +96,7 @@ async function refreshAssignments() {
   body.innerHTML = "";
   for (const a of list) {
     const tr = body.insertRow();
-    for (const v of [a.exercise, names.get(a.cohort_id) ?? a.cohort_id, fmtDate(a.created_at), fmtDate(a.due_at)]) {
+    for (const v of [a.exercise, names.get(a.cohort_id) ?? a.cohort_id, fmtDate(a.created_at), fmtDay(a.due_at)]) {
       tr.insertCell().textContent = v;
     }
   }

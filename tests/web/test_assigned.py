@@ -1,7 +1,7 @@
 """A student's picker lists what their tutor assigned, in real Chromium against the real
 hub: the tutor assigns an exercise due yesterday to the cohort, the student sees it as
 overdue with that exercise preselected, starts it, and once the attempt has ended the
-picker says it is done."""
+picker says it is done; the tutor then withdraws it on the dashboard."""
 
 from __future__ import annotations
 
@@ -50,6 +50,16 @@ def test_the_picker_lists_the_cohorts_assignments(lab, browser):
         page.goto(f"{lab.base_url}/student.html")
         page.wait_for_selector(f"{item}.done", timeout=30_000)
         assert "done" in page.text_content(item)
+        # the tutor withdraws it on the dashboard: gone from the hub and the table
+        tutor = new_page(browser, errors)
+        login(tutor, lab.base_url, "tutor")
+        tutor.wait_for_url("**/tutor.html*")
+        row = f"#assignments tr[data-assignment='{assignment}']"
+        tutor.click(f"{row} button.withdraw")
+        tutor.wait_for_selector(row, state="detached", timeout=10_000)
+        with lab.client("tutor") as c:
+            assert assignment not in [a["id"] for a in c.get("/api/assignments").json()]
+        tutor.close()
         assert not errors, errors
     finally:
         page.close()

@@ -16,6 +16,7 @@ export const OPS = {
   createCohort: ["create_cohort"],
   assign: ["create_assignment"],
   assignments: ["list_assignments"],
+  unassign: ["delete_assignment"],
   startSession: ["start_session"],
   sessions: ["list_sessions"], // AttemptPublic[]; ?live=true for running/paused only
   session: ["read_session"], // SessionState

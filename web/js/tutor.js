@@ -99,6 +99,17 @@ async function refreshAssignments() {
     for (const v of [a.exercise, names.get(a.cohort_id) ?? a.cohort_id, fmtDate(a.created_at), fmtDay(a.due_at)]) {
       tr.insertCell().textContent = v;
     }
+    tr.dataset.assignment = a.id;
+    const withdraw = document.createElement("button");
+    withdraw.type = "button"; withdraw.className = "link withdraw"; withdraw.textContent = "withdraw";
+    withdraw.addEventListener("click", async () => {
+      try {
+        await call("unassign", { params: { assignment_id: a.id } });
+        $("#assign-status").textContent = `withdrew ${a.exercise}`;
+        refreshAssignments();
+      } catch (err) { $("#assign-status").textContent = err.message; }
+    });
+    tr.insertCell().appendChild(withdraw);
   }
 }
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 from fillsim.schemas.control import SessionCommand, SessionStatus
-from fillsim.server.exercise.force_excursions import window_means
+from fillsim.server.exercise.force_excursions import CONTROL_SAMPLES
 from worker_testkit import wait_for
 
 
@@ -40,19 +40,26 @@ def test_pressing_into_material_gives_a_consistent_contact_model(client, open_dr
     limit = d.facts["excessive_force_n"]
     print(f"\npeak force {mags.max():.3f} N, excessive above {limit:.3f} N, "
           f"stiffness {strongest.stiffness:.0f} N/m")
-    # Events are raised on the trailing 50 ms mean of 10 ms force means (force_excursions);
-    # one pose is one 1 ms tick here. The press must clear the limit by a margin that no
-    # window alignment can take away.
-    _, sampled = window_means(np.arange(len(forces)) * 1e-3, [f.force for f in forces])
-    trailing = np.convolve(np.linalg.norm(sampled, axis=1), np.ones(5) / 5, "valid")
+    # Events and the HUD's gauge are judged on the trailing 50 ms mean of the worker's own
+    # 10 ms telemetry samples (force_excursions). Recomputed from those samples, not from
+    # the poses: the worker steps once per tick whether a pose came or not, so a pose is
+    # one tick only on a host where the round trip outlasts the step (it failed on one
+    # where it did not).
+    wait_for(lambda: "excessive_force" in d.ch.event_kinds())
+    last_frame_t = max(f.sim_time for f in d.ch.frames)
+    wait_for(lambda: max((x.t for b in d.ch.telemetry for x in b.samples), default=0.0)
+             >= last_frame_t - 0.02)
+    samples = np.array([x.force for b in d.ch.telemetry for x in b.samples], np.float64)
+    padded = np.vstack([np.zeros((CONTROL_SAMPLES - 1, 3)), samples])  # as the counter starts
+    trailing = np.linalg.norm(np.array([padded[k:k + CONTROL_SAMPLES].sum(0) / CONTROL_SAMPLES
+                                        for k in range(len(samples))]), axis=1)
     assert trailing.max() > 1.5 * limit, "the press was meant to go over the force limit"
-    # the frames (the HUD's gauge) show the judged force, a 50 ms mean, not one tick's:
-    # the press's brief peak reaches the view smoothed
+    # the frames show that judged force, never one tick's peak above it
     shown = [float(np.linalg.norm(f.tool_force)) for f in d.ch.frames]
     print(f"raw peak {mags.max():.2f} N, judged peak {trailing.max():.2f} N, "
           f"shown peak {max(shown):.2f} N")
-    assert max(shown) < 0.9 * mags.max()
-    wait_for(lambda: "excessive_force" in d.ch.event_kinds())
+    assert max(shown) <= trailing.max() * (1 + 1e-4) + 1e-4
+    assert max(shown) >= 0.8 * trailing.max()  # a 60 Hz frame catches the 50 ms mean's top
     free = [f for f, m in zip(forces, mags, strict=True) if m <= 1e-3]
     assert all(f.penetration == 0.0 and not np.any(f.contact_normal) for f in free)
 

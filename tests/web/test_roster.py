@@ -5,6 +5,9 @@ against the hub over HTTP, not only in the page."""
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
+
 import httpx
 import pytest
 
@@ -22,15 +25,25 @@ def _login_status(lab, username: str, password: str) -> int:
                       data={"username": username, "password": password}).status_code
 
 
+@contextmanager
+def dashboard(lab, browser, username: str) -> Iterator:
+    """The dashboard logged in as `username`; no script error on it by the end."""
+    page = new_page(browser, errors := [])
+    try:
+        login(page, lab.base_url, username)
+        page.wait_for_url("**/tutor.html*")
+        yield page
+        assert not errors, errors
+    finally:
+        page.close()
+
+
 def _start_options(page) -> list[str]:
     return page.eval_on_selector_all("#start-student option", "os => os.map(o => o.textContent)")
 
 
 def test_a_tutor_manages_a_cohorts_students(lab, browser, shots):
-    page = new_page(browser, errors := [])
-    try:
-        login(page, lab.base_url, "tutor")
-        page.wait_for_url("**/tutor.html*")
+    with dashboard(lab, browser, "tutor") as page:
         page.wait_for_selector("#students tr[data-user='student']", timeout=30_000)
         assert "Ada Student" in page.text_content("#students tr[data-user='student']")
         assert page.get_attribute("#students tr[data-user='student'] a", "href") == \
@@ -74,7 +87,7 @@ def test_a_tutor_manages_a_cohorts_students(lab, browser, shots):
             "() => ![...document.querySelectorAll('#start-student option')]"
             ".some(o => o.textContent === 'QA Roster')", timeout=10_000)
         shots(page, "tutor-roster")
-        other = new_page(browser, errors)  # the student at a lab PC is told why
+        other = new_page(browser, other_errors := [])  # the student at a lab PC is told why
         other.goto(f"{lab.base_url}/index.html")
         other.fill("#username", NEW)
         other.fill("#password", NEW_PASSWORD)
@@ -83,14 +96,12 @@ def test_a_tutor_manages_a_cohorts_students(lab, browser, shots):
             "() => document.querySelector('#login-error').textContent.includes('deactivated')",
             timeout=10_000)
         other.close()
+        assert not other_errors, other_errors
 
         page.click(f"{row} button.reactivate")
         page.wait_for_selector(f"{row}:not(.inactive)", timeout=10_000)
         assert _login_status(lab, NEW, NEW_PASSWORD) == 200
         assert "QA Roster" in _start_options(page)
-        assert not errors, errors
-    finally:
-        page.close()
 
 
 def test_a_new_tutor_makes_a_cohort_and_fills_it(lab, browser):
@@ -100,10 +111,7 @@ def test_a_new_tutor_makes_a_cohort_and_fills_it(lab, browser):
         r = c.post("/api/users", json={"username": "qa-roster-tutor", "password": PASSWORD,
                                        "role": "tutor"})
         assert r.status_code == 201, r.text
-    page = new_page(browser, errors := [])
-    try:
-        login(page, lab.base_url, "qa-roster-tutor")
-        page.wait_for_url("**/tutor.html*")
+    with dashboard(lab, browser, "qa-roster-tutor") as page:
         page.wait_for_selector("#no-students:not([hidden])", timeout=30_000)
         assert "make one below" in page.text_content("#no-students")
         assert page.is_hidden("#add-student-form")
@@ -125,16 +133,10 @@ def test_a_new_tutor_makes_a_cohort_and_fills_it(lab, browser):
             members = c.get(f"/api/cohorts/{cohort['id']}").json()["members"]
         assert {m["username"]: m["role"] for m in members} == {
             "qa-roster-tutor": "tutor", "qa-roster-first": "student"}
-        assert not errors, errors
-    finally:
-        page.close()
 
 
 def test_an_admin_sees_and_adds_a_cohorts_tutors(lab, browser):
-    page = new_page(browser, errors := [])
-    try:
-        login(page, lab.base_url, "admin")
-        page.wait_for_url("**/tutor.html*")
+    with dashboard(lab, browser, "admin") as page:
         page.select_option("#roster-cohort", label="year-2")
         page.wait_for_selector("#students tr[data-user='tutor']", timeout=30_000)
         assert "tutor · active" in page.text_content("#students tr[data-user='tutor']")
@@ -145,6 +147,3 @@ def test_an_admin_sees_and_adds_a_cohorts_tutors(lab, browser):
         page.wait_for_selector("#students tr[data-user='qa-roster-cotutor']", timeout=10_000)
         with lab.client("qa-roster-cotutor") as c:  # logs in, and teaches year-2
             assert "year-2" in [x["name"] for x in c.get("/api/cohorts").json()]
-        assert not errors, errors
-    finally:
-        page.close()

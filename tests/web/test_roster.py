@@ -106,7 +106,8 @@ def test_a_tutor_manages_a_cohorts_students(lab, browser, shots):
 
 def test_a_new_tutor_makes_a_cohort_and_fills_it(lab, browser):
     """A tutor without a cohort yet (start of term) is told so, makes one, and the new
-    cohort is picked here and offered for assignments."""
+    cohort is picked here and offered for assignments; with a second one, a student moves
+    from one to the other."""
     with lab.client("admin") as c:
         r = c.post("/api/users", json={"username": "qa-roster-tutor", "password": PASSWORD,
                                        "role": "tutor"})
@@ -133,6 +134,26 @@ def test_a_new_tutor_makes_a_cohort_and_fills_it(lab, browser):
             members = c.get(f"/api/cohorts/{cohort['id']}").json()["members"]
         assert {m["username"]: m["role"] for m in members} == {
             "qa-roster-tutor": "tutor", "qa-roster-first": "student"}
+        assert page.query_selector("#students select.move") is None  # nowhere to move to
+
+        # a second cohort, and the student moved into it from the first
+        page.fill("#new-cohort", "qa-roster-year-2")
+        page.click("#new-cohort-form button[type=submit]")
+        page.wait_for_function(
+            "() => document.querySelector('#roster-status').textContent"
+            ".includes('qa-roster-year-2 made')", timeout=10_000)
+        page.select_option("#roster-cohort", label="qa-roster-year-1")
+        row = "#students tr[data-user='qa-roster-first']"
+        page.wait_for_selector(f"{row} select.move", timeout=10_000)
+        page.select_option(f"{row} select.move", label="qa-roster-year-2")
+        page.wait_for_selector(row, state="detached", timeout=10_000)
+        assert "moved to qa-roster-year-2" in page.text_content("#roster-status")
+        with lab.client("qa-roster-tutor") as c:
+            ids = {x["name"]: x["id"] for x in c.get("/api/cohorts").json()}
+            in_cohort = {name: [m["username"] for m in c.get(f"/api/cohorts/{cid}").json()[
+                "members"]] for name, cid in ids.items()}
+        assert "qa-roster-first" in in_cohort["qa-roster-year-2"]
+        assert "qa-roster-first" not in in_cohort["qa-roster-year-1"]
 
 
 def test_an_admin_sees_and_adds_a_cohorts_tutors(lab, browser):

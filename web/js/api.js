@@ -14,6 +14,8 @@ export const OPS = {
   cohorts: ["list_cohorts"],
   cohort: ["read_cohort"],
   createCohort: ["create_cohort"],
+  addMember: ["add_cohort_member"],
+  removeMember: ["remove_cohort_member"],
   assign: ["create_assignment"],
   assignments: ["list_assignments"],
   unassign: ["delete_assignment"],

@@ -1,7 +1,7 @@
 // roster.js: the tutor dashboard's "Students" card: the students of one of the tutor's
 // cohorts, adding a student to it, a new password for one who forgot theirs, and
-// deactivating (logins refused, every attempt kept in the reports) or reactivating; a
-// new cohort. An admin sees and adds the cohort's tutors there too.
+// deactivating (logins refused, every attempt kept in the reports) or reactivating,
+// moving one to another cohort; a new cohort. An admin sees and adds the cohort's tutors there too.
 
 import { call } from "./api.js";
 import { $ } from "./page.js";
@@ -63,7 +63,32 @@ export function initRoster(cohorts, role, onChange = () => {}) {
       ? button("Deactivate", "deactivate danger", () => setActive(s, false))
       : button("Reactivate", "reactivate", () => setActive(s, true));
     actions.append(pw, " ", toggle);
+    const others = [...select.options].filter((o) => o.value !== select.value);
+    if (s.role === "student" && others.length) actions.append(" ", moveSelect(s, others));
     return tr;
+  }
+
+  // A student changing cohort (a repeat year, a group swap): added to the other cohort,
+  // then taken out of this one; their attempts follow them (reports are per student).
+  function moveSelect(s, others) {
+    const move = document.createElement("select");
+    move.className = "move";
+    move.setAttribute("aria-label", `Move ${s.username} to another cohort`);
+    addOption(move, "", "move to…");
+    for (const o of others) addOption(move, o.value, o.textContent);
+    move.addEventListener("change", async () => {
+      if (!move.value) return;
+      const target = move.options[move.selectedIndex].textContent;
+      const who = s.full_name || s.username;
+      try {
+        await call("addMember", { params: { cohort_id: Number(move.value) }, body: { user_id: s.id } });
+        await call("removeMember", { params: { cohort_id: cohortId(), user_id: s.id } });
+        status(`${who} moved to ${target}`);
+        await refresh();
+        onChange();
+      } catch (err) { status(err.message); move.value = ""; }
+    });
+    return move;
   }
 
   function button(text, cls, onClick) {

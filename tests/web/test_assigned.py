@@ -17,7 +17,7 @@ pytestmark = pytest.mark.browser
 STUDENT = "qa-assigned-student"
 
 
-def test_the_picker_lists_the_cohorts_assignments(lab, browser):
+def test_the_picker_lists_the_cohorts_assignments(lab, browser, shots):
     make_user(lab, STUDENT)
     with lab.client("tutor") as c:
         exercises = [e for e in c.get("/api/exercises").json() if e["available"]]
@@ -37,6 +37,7 @@ def test_the_picker_lists_the_cohorts_assignments(lab, browser):
         page.wait_for_selector(item, timeout=30_000)
         line = page.text_content(item)
         assert target["title"] in line and "overdue" in line, line
+        shots(page, "student-assigned")
         # the most pressing to-do is preselected: the first row that is not done
         first_todo = page.get_attribute("#assigned-list li:not(.done)", "data-exercise")
         assert page.input_value("#exercise") == first_todo

@@ -7,13 +7,21 @@ GPU) comes late, from a thread or a traceback; this names the devices there are 
 from __future__ import annotations
 
 
+def quiet_warp() -> None:
+    """Warp's start-up and module-load lines off (warnings stay): `quiet` for Warp before
+    1.19, `log_level` from 1.19 on, which ignores `quiet`."""
+    import warp as wp
+
+    wp.config.quiet = True
+    if hasattr(wp, "LOG_WARNING"):
+        wp.config.log_level = max(wp.config.log_level, wp.LOG_WARNING)
+
+
 def available_devices() -> list[str]:
     """Warp's device aliases on this machine, e.g. ['cpu', 'cuda:0']."""
     import warp as wp
 
-    wp.config.quiet = True  # the worker's wish too; Warp 1.19 reads log_level instead
-    if hasattr(wp, "LOG_WARNING"):
-        wp.config.log_level = max(wp.config.log_level, wp.LOG_WARNING)
+    quiet_warp()
     wp.init()
     return [str(d.alias) for d in wp.get_devices()]
 

@@ -111,11 +111,11 @@ def _host() -> dict[str, object]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..warp_devices import check_device  # noqa: PLC0415
+    from ..warp_devices import check_device, quiet_warp  # noqa: PLC0415
     from .reference import WarpExampleSPH  # noqa: PLC0415
     from .scenes import build_case  # noqa: PLC0415
 
-    wp.config.quiet = True
+    quiet_warp()
     if args.device is not None:
         try:
             check_device(args.device)

@@ -23,6 +23,8 @@ from collections import defaultdict
 import numpy as np
 import warp as wp
 
+from ..warp_devices import quiet_warp
+
 LABELS = ("keys", "sort", "density", "forces", "finish")
 REPEATS = 20
 
@@ -107,7 +109,7 @@ def main() -> None:
     p.add_argument("--graph", default=True, action=argparse.BooleanOptionalAction,
                    help="CUDA: also time each op inside a graph (default on)")
     args = p.parse_args()
-    wp.config.quiet = True
+    quiet_warp()
     tiled = {"auto": None, "on": True, "off": False}[args.tiled]
     for name in args.cases.split(","):
         prof = profile_case(name, args.device, tiled=tiled, warmup_steps=args.warmup_steps,

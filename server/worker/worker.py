@@ -18,6 +18,7 @@ from typing import Any
 import zenoh
 from fillsim.schemas import keys
 from fillsim.schemas.control import StatsReply, WorkerCapacity
+from fillsim.server.warp_devices import quiet_warp
 
 from .backend import ExerciseBackend
 from .intake import UNKNOWN_SESSION, ReceivedPose, Refusal, RefusalCounts, check_pose
@@ -35,7 +36,7 @@ def resolve_device(device: str | None) -> tuple[str, bool]:
     """Warp device to use and whether it is a GPU; logs the CPU fallback."""
     import warp as wp
 
-    wp.config.quiet = True
+    quiet_warp()
     wp.init()
     if device is None:
         if wp.is_cuda_available():

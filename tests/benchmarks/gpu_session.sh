@@ -5,7 +5,7 @@
 #   `fillsim bench` with Warp's example; the CUDA validation tests (kernels that never ran
 #   on a GPU come first); the solver's per-op profile (eager and in-graph); the previous
 #   kernels on the same card (.basesrv/server: `git archive <base> server | tar -x -C
-#   .basesrv`, then this commit's server/bench copied over it so both get the same
+#   .basesrv`; this commit's server/bench is copied over it here, so both get the same
 #   warm-up; BASE_COMMIT=<base>); an experimental copy in .expsrv/server the same way
 #   (EXP_COMMIT=<label>), if carried, e.g. `mkdir .expsrv && git archive HEAD server | tar
 #   -x -C .expsrv && (cd .expsrv && patch -p1 < ../tests/benchmarks/experiments/X.patch)`;
@@ -38,6 +38,8 @@ room 80 && timeout 75 python3 -m fillsim.server.bench.profile --device cuda --ca
 # this card, without Warp's example (the run above has it)
 bench_copy() {
   [ -d "$1/server" ] && room 100 || return 0
+  # this commit's bench (and the device helper it imports) over the copy's: same warm-up
+  cp server/bench/*.py "$1/server/bench/" && cp server/warp_devices.py "$1/server/"
   mkdir -p "$OUT/$2" && ln -sfn "$PWD/$1/server" fillsim/server
   FILLSIM_COMMIT="$3" timeout 90 python3 -m fillsim.cli bench --device cuda --cases "$CASES" \
     --repeats 9 --no-reference --out "$OUT/$2" 2>&1 | grep -v "^Module" | tee "$OUT/$2.log" | tail -5

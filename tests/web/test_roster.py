@@ -168,3 +168,28 @@ def test_an_admin_sees_and_adds_a_cohorts_tutors(lab, browser):
         page.wait_for_selector("#students tr[data-user='qa-roster-cotutor']", timeout=10_000)
         with lab.client("qa-roster-cotutor") as c:  # logs in, and teaches year-2
             assert "year-2" in [x["name"] for x in c.get("/api/cohorts").json()]
+
+
+def test_an_admin_sees_every_account(lab, browser):
+    """Under "every account" an admin sees accounts in no cohort too (a tutor just made),
+    adds one there without a cohort, and has no buttons against their own row."""
+    with lab.client("admin") as c:
+        r = c.post("/api/users", json={"username": "qa-roster-loner", "password": PASSWORD,
+                                       "role": "tutor"})
+        assert r.status_code == 201, r.text
+    with dashboard(lab, browser, "admin") as page:
+        page.select_option("#roster-cohort", label="every account")
+        loner = "#students tr[data-user='qa-roster-loner']"
+        page.wait_for_selector(loner, timeout=30_000)
+        assert "tutor · active" in page.text_content(loner)
+        assert page.query_selector(f"{loner} button.deactivate") is not None
+        assert page.query_selector(f"{loner} select.move") is None
+        own = "#students tr[data-user='admin']"
+        assert "admin · active" in page.text_content(own)
+        assert page.query_selector(f"{own} button") is None
+        page.fill("#new-username", "qa-roster-free")
+        page.fill("#new-password", PASSWORD)
+        page.click("#add-student-form button[type=submit]")
+        page.wait_for_selector("#students tr[data-user='qa-roster-free']", timeout=10_000)
+        with lab.client("qa-roster-free") as c:  # a student of no cohort yet
+            assert c.get("/api/cohorts").json() == []

@@ -16,13 +16,16 @@ function addOption(select, value, text) {
  * Fill the card for these cohorts. onChange(cohort?) runs after a member was added or
  * (de)activated, or a cohort made, so the page's other lists can follow.
  */
-export function initRoster(cohorts, role, onChange = () => {}) {
+export function initRoster(cohorts, role, selfId, onChange = () => {}) {
   const select = $("#roster-cohort");
   const admin = role === "admin";
+  const ALL = "all"; // an admin's view of every account, in a cohort or not
   for (const c of cohorts) addOption(select, c.id, c.name);
+  if (admin) addOption(select, ALL, "every account");
   $("#new-role-label").hidden = !admin;
   const status = (text) => { $("#roster-status").textContent = text; };
-  const cohortId = () => Number(select.value);
+  const everyAccount = () => select.value === ALL;
+  const cohortId = () => (everyAccount() ? null : Number(select.value));
   let resetFor = null; // the student the password form is open for
 
   async function refresh() {
@@ -35,10 +38,12 @@ export function initRoster(cohorts, role, onChange = () => {}) {
       return;
     }
     $("#no-students").textContent = "No students in this cohort yet.";
-    const detail = await call("cohort", { params: { cohort_id: cohortId() } });
-    // a tutor manages the students; an admin every member (tutors first)
-    const shown = detail.members.filter((m) => m.role === "student" || (admin && m.role === "tutor"))
-      .sort((a, b) => (a.role === b.role ? 0 : a.role === "tutor" ? -1 : 1));
+    const members = everyAccount() ? await call("users", { query: { limit: 1000 } })
+      : (await call("cohort", { params: { cohort_id: cohortId() } })).members;
+    // a tutor manages the students; an admin every member (admins, then tutors first)
+    const rank = { admin: 0, tutor: 1, student: 2 };
+    const shown = members.filter((m) => m.role === "student" || admin)
+      .sort((a, b) => rank[a.role] - rank[b.role]);
     $("#no-students").hidden = shown.length > 0;
     for (const s of shown) body.appendChild(row(s));
   }
@@ -58,12 +63,14 @@ export function initRoster(cohorts, role, onChange = () => {}) {
       link.textContent = "report";
       actions.append(link, " ");
     }
+    if (s.id === selfId) return tr; // one's own password goes through the login's form
     const pw = button("New password", "reset", () => openReset(s));
     const toggle = s.is_active
       ? button("Deactivate", "deactivate danger", () => setActive(s, false))
       : button("Reactivate", "reactivate", () => setActive(s, true));
     actions.append(pw, " ", toggle);
-    const others = [...select.options].filter((o) => o.value !== select.value);
+    if (everyAccount()) return tr;
+    const others = [...select.options].filter((o) => o.value !== select.value && o.value !== ALL);
     if (s.role === "student" && others.length) actions.append(" ", moveSelect(s, others));
     return tr;
   }
@@ -150,7 +157,7 @@ export function initRoster(cohorts, role, onChange = () => {}) {
     ev.preventDefault();
     try {
       const c = await call("createCohort", { body: { name: $("#new-cohort").value.trim() } });
-      addOption(select, c.id, c.name);
+      select.insertBefore(new Option(c.name, c.id), select.querySelector(`option[value="${ALL}"]`));
       select.value = String(c.id);
       $("#new-cohort-form").reset();
       status(`cohort ${c.name} made: add its students below`);

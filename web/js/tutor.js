@@ -51,7 +51,7 @@ async function fillForms() {
   }
   fillStudents(users);
   window.__fillsim.cohorts = cohorts;
-  initRoster(cohorts, auth.role, async (cohort) => {
+  initRoster(cohorts, auth.role, auth.userId, async (cohort) => {
     if (cohort) option($("#assign-cohort"), cohort.id, cohort.name);
     fillStudents(await call("users").catch(() => []));
   });

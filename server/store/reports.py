@@ -17,6 +17,7 @@ from fillsim.server.store.tables import (
     scores,
     users,
 )
+from fillsim.server.store.users import student_ids_in
 
 SAMPLE_COLUMNS = ("t", "px", "py", "pz", "qx", "qy", "qz", "qw", "fx", "fy", "fz")
 MAX_SERIES_ROWS = 360_000  # one hour at 100 Hz
@@ -63,10 +64,7 @@ def cohort_students(conn: sa.Connection, cohort_id: int) -> list[sa.Row]:
 def cohort_attempts(cohort_id: int, exercise_id: int | None = None) -> sa.ColumnElement[bool]:
     """The attempts of a cohort's students (not its tutors' own tries, which the report's
     student lines leave out too), of one exercise when exercise_id is given."""
-    students = (sa.select(cohort_members.c.user_id)
-                .join(users, users.c.id == cohort_members.c.user_id)
-                .where(cohort_members.c.cohort_id == cohort_id, users.c.role == "student"))
-    where = attempts.c.student_id.in_(students)
+    where = attempts.c.student_id.in_(student_ids_in([cohort_id]))
     if exercise_id is not None:
         where = sa.and_(where, attempts.c.exercise_id == exercise_id)
     return where

@@ -62,14 +62,19 @@ def cohort_ids_of(conn: sa.Connection, user_id: int) -> list[int]:
     return [r[0] for r in rows]
 
 
-def students_of_tutor(conn: sa.Connection, tutor_id: int) -> sa.Select:
-    """Ids of the students in any cohort the tutor belongs to (a subquery)."""
-    mine = sa.select(cohort_members.c.cohort_id).where(cohort_members.c.user_id == tutor_id)
+def student_ids_in(cohort_ids) -> sa.Select:
+    """Ids of the students (not the tutors) of these cohorts: a list of ids or a subquery."""
     return (
         sa.select(cohort_members.c.user_id)
         .join(users, users.c.id == cohort_members.c.user_id)
-        .where(cohort_members.c.cohort_id.in_(mine), users.c.role == "student")
+        .where(cohort_members.c.cohort_id.in_(cohort_ids), users.c.role == "student")
     )
+
+
+def students_of_tutor(conn: sa.Connection, tutor_id: int) -> sa.Select:
+    """Ids of the students in any cohort the tutor belongs to (a subquery)."""
+    mine = sa.select(cohort_members.c.cohort_id).where(cohort_members.c.user_id == tutor_id)
+    return student_ids_in(mine)
 
 
 def tutor_sees_student(conn: sa.Connection, tutor_id: int, student_id: int) -> bool:

@@ -117,9 +117,9 @@ def managed_user(conn: sa.Connection, user: sa.Row, user_id: int) -> sa.Row:
         if target is None:
             raise HTTPException(status.HTTP_404_NOT_FOUND, "no such user")
         return target
-    if target is None or target.role != Role.STUDENT or not user_queries.tutor_sees_student(
-            conn, user.id, target.id):
+    if target is None or target.role != Role.STUDENT:
         raise HTTPException(status.HTTP_403_FORBIDDEN, "not one of your students")
+    check_sees_student(conn, user, target.id)
     return target
 
 

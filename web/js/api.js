@@ -5,6 +5,7 @@
 // (no token left, or a 401) to the login page.
 
 import { loadAuth, loginExpired } from "./auth.js";
+import { detailText } from "./errors.js";
 
 // page's name -> candidate operation ids (first one the server has wins).
 export const OPS = {
@@ -47,18 +48,6 @@ export const OPS = {
   seekReplay: ["seek_replay"],
   endReplay: ["end_replay"],
 };
-
-/** A readable line of an error detail: FastAPI's 422 lists what is wrong field by field. */
-export function detailText(detail) {
-  if (typeof detail === "string") return detail;
-  if (Array.isArray(detail)) {
-    return detail.map((d) => {
-      const where = (d?.loc ?? []).filter((k) => k !== "body").join(".");
-      return where ? `${where}: ${d?.msg}` : String(d?.msg ?? JSON.stringify(d));
-    }).join("; ");
-  }
-  return JSON.stringify(detail);
-}
 
 export class ApiError extends Error {
   constructor(status, detail) {

@@ -3,6 +3,8 @@
 // it sends a visitor without a valid token back to the login page, and sends an open page
 // there (saying the login expired) when the token runs out or the hub refuses it.
 
+import { detailText } from "./errors.js";
+
 const KEY = "fillsim.auth";
 // The login page shows its "your login expired" notice when its URL ends in this anchor.
 export const EXPIRED_ANCHOR = "login-expired";
@@ -73,7 +75,7 @@ export async function login(username, password) {
     let detail = `HTTP ${res.status}`;
     try { detail = (await res.json()).detail ?? detail; } catch { /* not JSON */ }
     if (res.status === 401 || res.status === 400) detail = "Wrong username or password.";
-    throw new Error(typeof detail === "string" ? detail : JSON.stringify(detail));
+    throw new Error(detailText(detail));
   }
   const auth = saveAuth(await res.json());
   auth.username = username;

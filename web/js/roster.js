@@ -1,16 +1,11 @@
 // roster.js: the tutor dashboard's "Students" card: the students of one of the tutor's
 // cohorts, adding a student to it, a new password for one who forgot theirs, and
 // deactivating (logins refused, every attempt kept in the reports) or reactivating,
-// moving one to another cohort; a new cohort. An admin sees and adds the cohort's tutors there too.
+// moving one to another cohort; a new cohort. An admin sees and adds the cohort's
+// tutors there too, and every account of the lab under "every account".
 
 import { call } from "./api.js";
 import { $ } from "./page.js";
-
-function addOption(select, value, text) {
-  const o = document.createElement("option");
-  o.value = value; o.textContent = text;
-  select.appendChild(o);
-}
 
 /**
  * Fill the card for these cohorts. onChange(cohort?) runs after a member was added or
@@ -20,8 +15,8 @@ export function initRoster(cohorts, role, selfId, onChange = () => {}) {
   const select = $("#roster-cohort");
   const admin = role === "admin";
   const ALL = "all"; // an admin's view of every account, in a cohort or not
-  for (const c of cohorts) addOption(select, c.id, c.name);
-  if (admin) addOption(select, ALL, "every account");
+  for (const c of cohorts) select.add(new Option(c.name, c.id));
+  if (admin) select.add(new Option("every account", ALL));
   $("#new-role-label").hidden = !admin;
   const status = (text) => { $("#roster-status").textContent = text; };
   const everyAccount = () => select.value === ALL;
@@ -81,8 +76,8 @@ export function initRoster(cohorts, role, selfId, onChange = () => {}) {
     const move = document.createElement("select");
     move.className = "move";
     move.setAttribute("aria-label", `Move ${s.username} to another cohort`);
-    addOption(move, "", "move to…");
-    for (const o of others) addOption(move, o.value, o.textContent);
+    move.add(new Option("move to…", ""));
+    for (const o of others) move.add(new Option(o.textContent, o.value));
     move.addEventListener("change", async () => {
       if (!move.value) return;
       const target = move.options[move.selectedIndex].textContent;

@@ -34,25 +34,19 @@ async function main() {
   poll();
 }
 
-function option(select, value, text) {
-  const o = document.createElement("option");
-  o.value = value; o.textContent = text;
-  select.appendChild(o);
-}
-
 async function fillForms() {
   const [cohorts, exercises, users] = await Promise.all([
     call("cohorts"), call("exercises"), call("users").catch(() => []),
   ]);
-  for (const c of cohorts) option($("#assign-cohort"), c.id, c.name);
+  for (const c of cohorts) $("#assign-cohort").add(new Option(c.name, c.id));
   for (const e of exercises.filter((x) => x.available !== false)) {
-    option($("#assign-exercise"), e.name, e.title);
-    option($("#start-exercise"), e.name, e.title);
+    $("#assign-exercise").add(new Option(e.title, e.name));
+    $("#start-exercise").add(new Option(e.title, e.name));
   }
   fillStudents(users);
   window.__fillsim.cohorts = cohorts;
   initRoster(cohorts, auth.role, auth.userId, async (cohort) => {
-    if (cohort) option($("#assign-cohort"), cohort.id, cohort.name);
+    if (cohort) $("#assign-cohort").add(new Option(cohort.name, cohort.id));
     fillStudents(await call("users").catch(() => []));
   });
   $("#assign-form").addEventListener("submit", async (ev) => {
@@ -84,7 +78,7 @@ function fillStudents(users) {
   const keep = select.value;
   select.innerHTML = "";
   for (const u of users.filter((x) => x.role === "student" && x.is_active !== false)) {
-    option(select, u.id, u.full_name || u.username);
+    select.add(new Option(u.full_name || u.username, u.id));
   }
   if ([...select.options].some((o) => o.value === keep)) select.value = keep;
 }

@@ -4,7 +4,8 @@
 import { test } from "node:test";
 import assert from "node:assert/strict";
 
-const { ApiError, detailText } = await import("../js/api.js");
+const { ApiError } = await import("../js/api.js");
+const { detailText } = await import("../js/errors.js");
 
 test("a string detail is shown as it is", () => {
   assert.equal(new ApiError(409, "that username is taken").message, "that username is taken");

@@ -38,6 +38,36 @@ class SessionStatus(enum.StrEnum):
     FAILED = "failed"  # the simulation blew up
 
 
+class EndReason(enum.StrEnum):
+    """Why a worker ended a session (the "reason" of its "ended" event)."""
+
+    COMMAND = "command"  # an end request; the request's own reason says whose
+    TIME_LIMIT = "time_limit"
+    IDLE = "idle"  # paused without a pose past the idle limit
+    FORGOTTEN = "forgotten"  # the worker let go of it while it was live
+    WORKER_STOPPED = "worker_stopped"
+    REPLAY_END = "replay_end"
+
+
+END_REASON_TEXT = {
+    EndReason.COMMAND: "ended by request",
+    EndReason.TIME_LIMIT: "the exercise's time ran out",
+    EndReason.IDLE: "paused without input for too long",
+    EndReason.FORGOTTEN: "its worker let go of it",
+    EndReason.WORKER_STOPPED: "its worker stopped",
+    EndReason.REPLAY_END: "the recording ended",
+}
+
+
+def end_reason_text(reason: str) -> str:
+    """What an attempt's record says of a worker's end reason: its text for a known code,
+    anything else (a request's own reason, an error) as it came."""
+    try:
+        return END_REASON_TEXT[EndReason(reason)]
+    except ValueError:
+        return reason
+
+
 class WorkerCapacity(_Model):
     worker_id: str
     device: str  # Warp's name of the device, e.g. "cpu" or "NVIDIA H100 80GB HBM3"
@@ -113,6 +143,8 @@ class SessionCommand(_Model):
     # seek (replay sessions only): replay time to go to; restarts from 0 when it is earlier
     # than now and fast-forwards without frames; a paused replay stays paused there.
     time_s: ReplayTime | None = None
+    # end only: who ended it and why, recorded with the attempt ("ended by tutor 'x'").
+    reason: str | None = Field(default=None, min_length=1, max_length=200)
 
 
 class Reply(_Model):

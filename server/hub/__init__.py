@@ -194,7 +194,8 @@ class Hub:
             scores = reply.data.get("scores")
             status = str(reply.data.get("status", "ended"))
             self._finish(live, status if status in ("ended", "idle_ended") else "ended",
-                         "ended by request", scores if isinstance(scores, dict) else None)
+                         request.reason or "ended by request",
+                         scores if isinstance(scores, dict) else None)
         return reply
 
     def _finish(self, live: LiveSession, status: str, reason: str, scores) -> None:

@@ -10,7 +10,7 @@ import logging
 from collections.abc import Callable
 
 import zenoh
-from fillsim.schemas.control import SessionEvent, TelemetryBatch
+from fillsim.schemas.control import SessionEvent, TelemetryBatch, end_reason_text
 from fillsim.schemas.keys import all_sessions_key, session_id_from_key
 from fillsim.server.hub.counters import HubCounters
 from fillsim.server.hub.sessions import SessionRegistry
@@ -108,8 +108,8 @@ class Recorder:
                                        else "running")
             return
         scores = event.data.get("scores")
-        reason = str(event.data.get("reason") or event.data.get("message")
-                     or event.data.get("error") or "")
+        reason = end_reason_text(str(event.data.get("reason") or event.data.get("message")
+                                     or event.data.get("error") or ""))
         self.writer.finish_attempt(attempt_id, status, reason,
                                    scores if isinstance(scores, dict) else None)
         log.info("session %s %s", event.session_id, status)

@@ -14,7 +14,13 @@ from typing import Any
 import numpy as np
 import zenoh
 from fillsim.schemas import keys, wire
-from fillsim.schemas.control import Reply, SessionCommand, SessionStatus, StartSession
+from fillsim.schemas.control import (
+    EndReason,
+    Reply,
+    SessionCommand,
+    SessionStatus,
+    StartSession,
+)
 
 from .backend import ExerciseBackend, SceneBlueprint
 from .loop import SimLoop
@@ -217,7 +223,7 @@ class Lifecycle:
                                     "paused_after": tr.pause_at_seek})
 
     def end(self, s: LiveSession, status: SessionStatus = SessionStatus.ENDED,
-            reason: str = "command") -> dict[str, Any]:
+            reason: str = EndReason.COMMAND) -> dict[str, Any]:
         if not s.live:
             return scores_json(s.last_scores)
         scores = self.final_scores(s) if s.replay is None else {}
@@ -244,7 +250,7 @@ class Lifecycle:
 
     def forget(self, s: LiveSession) -> None:
         if s.live:
-            self.end(s, SessionStatus.INTERRUPTED, reason="forgotten")
+            self.end(s, SessionStatus.INTERRUPTED, reason=EndReason.FORGOTTEN)
         self.loop.sessions.pop(s.session_id, None)
         self.loop.drop_timers(s.session_id)
         # The outbox may still hold this session's messages: undeclare after they went.
@@ -253,7 +259,7 @@ class Lifecycle:
     def close_all(self) -> None:
         for s in list(self.loop.sessions.values()):
             if s.live:
-                self.end(s, SessionStatus.INTERRUPTED, reason="worker_stopped")
+                self.end(s, SessionStatus.INTERRUPTED, reason=EndReason.WORKER_STOPPED)
             self.forget(s)
 
     def _flush_telemetry(self, s: LiveSession) -> None:
@@ -285,7 +291,7 @@ class Lifecycle:
         elif action == "reset":
             self.reset(s)
         elif action == "end":
-            scores = self.end(s, SessionStatus.ENDED, reason="command")
+            scores = self.end(s, SessionStatus.ENDED, reason=cmd.reason or EndReason.COMMAND)
             return Reply(ok=True, data={"status": s.status.value, "scores": scores})
         elif action in ("dispense", "cure"):
             if s.status is not SessionStatus.RUNNING:

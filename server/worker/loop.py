@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 from fillsim.schemas import wire
-from fillsim.schemas.control import SessionCommand, SessionEvent, SessionStatus
+from fillsim.schemas.control import EndReason, SessionCommand, SessionEvent, SessionStatus
 
 from .frames import KIND_WALL, FrameExtras
 from .intake import ReceivedPose, Refusal, clamp_pose
@@ -349,7 +349,7 @@ class SimLoop:
             if age > cfg.idle_pause_after_s:
                 self.lifecycle.pause(s, reason="idle")
             elif s.time_left() <= 0.0:
-                self.lifecycle.end(s, SessionStatus.ENDED, reason="time_limit")
+                self.lifecycle.end(s, SessionStatus.ENDED, reason=EndReason.TIME_LIMIT)
                 return
         if self._ended_or_gone(s, now_ns):
             return
@@ -380,7 +380,7 @@ class SimLoop:
                     self.lifecycle.pause(s, reason="seek")
                     return
             if s.replay.finished(rt):
-                self.lifecycle.end(s, SessionStatus.ENDED, reason="replay_end")
+                self.lifecycle.end(s, SessionStatus.ENDED, reason=EndReason.REPLAY_END)
                 return
         if self._ended_or_gone(s, now_ns):
             return
@@ -391,7 +391,7 @@ class SimLoop:
         True when the session is not live (nothing more to do for it this round)."""
         cfg = self.settings
         if s.status is SessionStatus.PAUSED and s.pose_age_s(now_ns) > cfg.idle_end_after_s:
-            self.lifecycle.end(s, SessionStatus.IDLE_ENDED, reason="idle")
+            self.lifecycle.end(s, SessionStatus.IDLE_ENDED, reason=EndReason.IDLE)
             return True
         if not s.live:
             if s.ended_at is not None and time.monotonic() - s.ended_at > cfg.ended_keep_s:

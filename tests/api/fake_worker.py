@@ -148,7 +148,7 @@ class FakeWorker:
         elif cmd.action == "end":
             s.status = "ended"
             scores = self._scores(s)
-            ended = {"status": "ended", "reason": "command", "scores": scores}
+            ended = {"status": "ended", "reason": cmd.reason or "command", "scores": scores}
 
             def last_words(t=s.sim_time) -> None:
                 self._flush_telemetry(s)
@@ -208,6 +208,16 @@ class FakeWorker:
         self.z.put(session_key(self.lab, sid, "force"), wire.encode_force(
             s.force_seq, pose.seq, pose.t_ns, force, flags=flags, stiffness=STIFFNESS,
             penetration=depth, contact_normal=(0, 0, 1), proxy_position=pose.position))
+
+    def end_by_itself(self, sid: str, reason: str) -> None:
+        """What a real worker does at a time limit or the idle limit: end the session and
+        say so in its 'ended' event, with no request from the hub."""
+        with self.lock:
+            s = self.sessions[sid]
+            s.status = "ended"
+            data = {"status": "ended", "reason": reason, "scores": self._scores(s)}
+            self._flush_telemetry(s)
+        self._event(sid, "ended", s.sim_time, data)
 
     def _event(self, sid: str, kind: str, t: float, data: dict) -> None:
         self.z.put(session_key(self.lab, sid, "event"),

@@ -4,6 +4,8 @@ reactivating. Real hub over HTTP, real SQLite file."""
 
 from __future__ import annotations
 
+import time
+
 import httpx
 import pytest
 
@@ -13,9 +15,14 @@ NEW_PASSWORD = "a-fresh-password-7"
 
 
 @pytest.fixture(scope="module")
-def lab(tmp_path_factory):
-    with own_lab(tmp_path_factory.mktemp("accounts"), "accountlab", "w-acc") as (hub, _):
-        yield hub
+def lab_and_worker(tmp_path_factory):
+    with own_lab(tmp_path_factory.mktemp("accounts"), "accountlab", "w-acc") as both:
+        yield both
+
+
+@pytest.fixture
+def lab(lab_and_worker):
+    return lab_and_worker[0]
 
 
 
@@ -93,6 +100,7 @@ def test_deactivating_refuses_logins_and_keeps_the_attempts(lab):
         # its live attempt was ended (its haptic client's token would drive it on)
         ended = c.get(f"/api/sessions/{session}").json()
         assert ended["attempt"]["status"] == "ended", ended
+        assert ended["attempt"]["end_reason"] == "account deactivated by tutor 'tutor'"
         # still listed for the tutor, with the attempt in the student's report
         listed = {u["username"]: u for u in c.get("/api/users").json()}
         assert listed["leaver"]["is_active"] is False
@@ -123,3 +131,37 @@ def test_renaming_and_the_rules_of_an_update(lab):
         assert c.patch("/api/users/999999", json={"full_name": "n"}).status_code == 404
     assert lab.me_status(lab.tokens["carol"]) == 200
     assert lab.me_status(lab.tokens["tutor2"]) == 200
+
+
+def test_an_attempt_keeps_who_ended_it(lab):
+    sid = _new_student(lab, "tutor", "ender")
+    lab.tokens["ender"] = lab.login("ender", PASSWORD)
+    with lab.client("tutor") as c:
+        r = c.post("/api/sessions", json={"exercise": "box_practice", "student_id": sid})
+        assert r.status_code == 201, r.text
+        by_tutor = r.json()["session_id"]
+        assert c.post(f"/api/sessions/{by_tutor}/end").status_code == 200
+    with lab.client("ender") as c:
+        r = c.post("/api/sessions", json={"exercise": "box_practice"})
+        assert r.status_code == 201, r.text
+        by_student = r.json()["session_id"]
+        assert c.post(f"/api/sessions/{by_student}/end").status_code == 200
+    with lab.client("admin") as c:
+        reasons = {a["session_id"]: a["end_reason"]
+                   for a in c.get(f"/api/reports/students/{sid}").json()["attempts"]}
+        csv = c.get(f"/api/reports/students/{sid}/csv").text.splitlines()
+    assert reasons == {by_tutor: "ended by tutor 'tutor'", by_student: "ended by its student"}
+    assert csv[0].split(",")[:5] == ["session_id", "student", "exercise", "status", "end_reason"]
+    assert any("ended by tutor 'tutor'" in line for line in csv[1:])
+
+
+def test_an_attempt_the_worker_ended_says_why_in_words(lab_and_worker):
+    lab, worker = lab_and_worker
+    with lab.client("ender") as c:
+        sid = c.post("/api/sessions", json={"exercise": "box_practice"}).json()["session_id"]
+        worker.end_by_itself(sid, "time_limit")
+        deadline = time.monotonic() + 10.0
+        while (attempt := c.get(f"/api/sessions/{sid}").json()["attempt"])["status"] != "ended":
+            assert time.monotonic() < deadline, attempt
+            time.sleep(0.1)
+    assert attempt["end_reason"] == "the exercise's time ran out"

@@ -201,6 +201,9 @@ def test_finished_attempt_in_report(lab, browser, student_page, shots):
     page.wait_for_selector(row, timeout=30_000)
     page.wait_for_selector("#attempt-section:not([hidden])", timeout=30_000)
     page.wait_for_function("window.__fillsim.forceChart !== undefined", timeout=30_000)
+    # the report says how the attempt ended, and who ended it
+    assert page.get_attribute(f"{row} td:nth-child(3)", "title") == "ended by its student"
+    assert "ended by its student" in page.text_content("#attempt-title")
     page.wait_for_timeout(800)
     drawn = page.evaluate("""() => { const c = document.querySelector('#force-chart');
         const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;

@@ -110,7 +110,9 @@ function renderAttemptTable(attempts) {
     tr.dataset.session = a.session_id;
     tr.insertCell().textContent = fmtDate(a.started_at);
     tr.insertCell().textContent = a.exercise;
-    tr.insertCell().textContent = a.status;
+    const st = tr.insertCell();
+    st.textContent = a.status;
+    st.title = a.end_reason;
     const band = overallBand(a.scores);
     const ob = tr.insertCell();
     ob.textContent = band ?? "–";
@@ -193,7 +195,7 @@ async function selectAttempt(a) {
   state.selected = a;
   for (const tr of document.querySelectorAll("#attempts tbody tr")) tr.classList.toggle("selected", tr.dataset.session === a.session_id);
   $("#attempt-section").hidden = false;
-  $("#attempt-title").textContent = `Attempt of ${fmtDate(a.started_at)}: ${a.exercise} (${a.status})`;
+  $("#attempt-title").textContent = `Attempt of ${fmtDate(a.started_at)}: ${a.exercise} (${a.status}${a.end_reason ? `: ${a.end_reason}` : ""})`;
   const exercise = state.exercises.find((e) => e.name === a.exercise);
   const range = forceRange(exercise);
   const series = await seriesOf(a.session_id);
@@ -297,10 +299,10 @@ async function exportStudent(studentId, username) {
     else throw new Error("no server export");
   } catch {
     const names = scoreNames(state.attempts);
-    const rows = [["session_id", "exercise", "status", "started_at", "ended_at", "overall", ...names]];
+    const rows = [["session_id", "exercise", "status", "end_reason", "started_at", "ended_at", "overall", ...names]];
     for (const a of state.attempts) {
       const items = new Map(scoreItems(a.scores).map((i) => [i.name, i.value]));
-      rows.push([a.session_id, a.exercise, a.status, a.started_at, a.ended_at, overallBand(a.scores) ?? "", ...names.map((n) => items.get(n) ?? "")]);
+      rows.push([a.session_id, a.exercise, a.status, a.end_reason, a.started_at, a.ended_at, overallBand(a.scores) ?? "", ...names.map((n) => items.get(n) ?? "")]);
     }
     download(`progress-${username}.csv`, toCsv(rows));
   }

@@ -68,13 +68,13 @@ def _csv(rows: list[list], filename: str) -> Response:
 
 def _attempt_table(rows: list[sa.Row]) -> list[list]:
     names = sorted({k for r in rows for k in reports_numeric(r.scores)})
-    table = [["session_id", "student", "exercise", "status", "started_at", "ended_at", "band",
-              *names]]
+    table = [["session_id", "student", "exercise", "status", "end_reason", "started_at",
+              "ended_at", "band", *names]]
     for r in rows:
         values = reports_numeric(r.scores)
         band = band_of(r.scores) if r.scores else None
         table.append([r.session_id, r.student_username, r.exercise_name, r.status,
-                      r.started_at, r.ended_at or "", band or "",
+                      r.end_reason, r.started_at, r.ended_at or "", band or "",
                       *(values.get(n, "") for n in names)])
     return table
 

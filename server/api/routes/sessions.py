@@ -197,10 +197,19 @@ def _owned_live(conn: sa.Connection, user: sa.Row, hub, session_id: str) -> Live
     return hub.live(session_id)
 
 
-def _supervised_live(conn: sa.Connection, user: sa.Row, hub, session_id: str) -> LiveSession:
-    """Pause, resume, end: the student, or a tutor of theirs, or an admin."""
-    visible_attempt(conn, user, session_id)
-    return hub.live(session_id)
+def _supervised_attempt(conn: sa.Connection, user: sa.Row, hub, session_id: str) -> sa.Row:
+    """Pause, resume, end: the student, or a tutor of theirs, or an admin. Returns the
+    attempt's row (the session is live)."""
+    row = visible_attempt(conn, user, session_id)
+    hub.live(session_id)
+    return row
+
+
+def ended_by(user: sa.Row, student_id: int) -> str:
+    """The end reason an attempt keeps when someone ends it: who did."""
+    if user.id == student_id:
+        return "ended by its student"
+    return f"ended by {user.role} {user.username!r}"
 
 
 @router.get("/{session_id}/connection", response_model=SessionStarted, responses=LIVE_ERRORS)
@@ -222,8 +231,10 @@ def _command(hub, session_id: str, action: str, **fields) -> CommandResult:
 def _supervise_route(action: str):
     def handler(session_id: SessionIdPath, conn: SessionDep, user: CurrentUser,
                 hub: HubDep) -> CommandResult:
-        _supervised_live(conn, user, hub, session_id)
+        row = _supervised_attempt(conn, user, hub, session_id)
         conn.commit()
+        if action == "end":
+            return _command(hub, session_id, action, reason=ended_by(user, row.student_id))
         return _command(hub, session_id, action)
 
     handler.__name__ = f"{action}_session"

@@ -139,17 +139,17 @@ def update_user(user_id: IdPath, body: UserUpdate, conn: SessionDep, user: Curre
                  "reactivated" if body.is_active else "deactivated", target.role, target.username)
     if body.is_active is False:
         conn.commit()  # not holding SQLite's write lock over the worker's round trip
-        _end_live_attempt(hub, target.id)
+        _end_live_attempt(hub, target.id, f"account deactivated by {user.role} {user.username!r}")
     return user_queries.by_id(conn, target.id)
 
 
-def _end_live_attempt(hub, user_id: int) -> None:
+def _end_live_attempt(hub, user_id: int, reason: str) -> None:
     # Its haptic client's session token would go on driving it otherwise.
     live = hub.registry.of_student(user_id)
     if live is None:
         return
     try:
-        hub.command(live.session_id, "end")
+        hub.command(live.session_id, "end", reason=reason)
     except HubError:
         pass  # it ended meanwhile, or its worker is gone (the hub records it interrupted)
 

@@ -103,6 +103,19 @@ def test_a_tutor_manages_a_cohorts_students(lab, browser, shots):
         assert _login_status(lab, NEW, NEW_PASSWORD) == 200
         assert "QA Roster" in _start_options(page)
 
+        # out of the cohort (left the course): the account stays, the tutor's lists lose it
+        page.once("dialog", lambda d: d.accept())
+        page.click(f"{row} button.remove")
+        page.wait_for_selector(row, state="detached", timeout=10_000)
+        assert "QA Roster removed from" in page.text_content("#roster-status")
+        page.wait_for_function(
+            "() => ![...document.querySelectorAll('#start-student option')]"
+            ".some(o => o.textContent === 'QA Roster')", timeout=10_000)
+        with lab.client("tutor") as c:
+            cohort = c.get(f"/api/cohorts/{lab.ids['cohort']}").json()
+        assert NEW not in [m["username"] for m in cohort["members"]]
+        assert _login_status(lab, NEW, NEW_PASSWORD) == 200
+
 
 def test_a_new_tutor_makes_a_cohort_and_fills_it(lab, browser):
     """A tutor without a cohort yet (start of term) is told so, makes one, and the new

@@ -1,7 +1,7 @@
 // roster.js: the tutor dashboard's "Students" card: the students of one of the tutor's
 // cohorts, adding a student to it, a new password for one who forgot theirs, and
 // deactivating (logins refused, every attempt kept in the reports) or reactivating,
-// moving one to another cohort; a new cohort. An admin sees and adds the cohort's
+// moving one to another cohort or taking one out of it; a new cohort. An admin sees and adds the cohort's
 // tutors there too, and every account of the lab under "every account".
 
 import { call } from "./api.js";
@@ -67,7 +67,22 @@ export function initRoster(cohorts, role, selfId, onChange = () => {}) {
     if (everyAccount()) return tr;
     const others = [...select.options].filter((o) => o.value !== select.value && o.value !== ALL);
     if (s.role === "student" && others.length) actions.append(" ", moveSelect(s, others));
+    actions.append(" ", button("Remove", "remove danger", () => removeFromCohort(s)));
     return tr;
+  }
+
+  // A student who left the course (or was added by mistake): out of this cohort, the
+  // account and every attempt kept (deactivating is what refuses the logins).
+  async function removeFromCohort(s) {
+    const who = s.full_name || s.username;
+    const cohort = select.options[select.selectedIndex].textContent;
+    if (!confirm(`Remove ${who} from ${cohort}? The account and its attempts stay; you no longer see them unless they are in another of your cohorts.`)) return;
+    try {
+      await call("removeMember", { params: { cohort_id: cohortId(), user_id: s.id } });
+      status(`${who} removed from ${cohort}`);
+      await refresh();
+      onChange();
+    } catch (err) { status(err.message); }
   }
 
   // A student changing cohort (a repeat year, a group swap): added to the other cohort,

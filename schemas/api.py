@@ -12,7 +12,7 @@ from typing import Annotated, Any
 
 from fillsim.schemas.control import Direction, Position, SessionStatus, WorkerCapacity
 from fillsim.schemas.scores import Band
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, StringConstraints, model_validator
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Vec3 = tuple[Finite, Finite, Finite]
@@ -98,8 +98,17 @@ class UserPublic(_Reply):
 # ---------------------------------------------------------------- cohorts
 
 
+# A cohort's name as shown in every picker: surrounding blanks dropped, never empty.
+CohortName = Annotated[str, StringConstraints(strip_whitespace=True, min_length=1,
+                                              max_length=100)]
+
+
 class CohortCreate(_Request):
-    name: str = Field(min_length=1, max_length=100)
+    name: CohortName
+
+
+class CohortUpdate(_Request):
+    name: CohortName
 
 
 class CohortPublic(_Reply):

@@ -168,6 +168,37 @@ def test_a_new_tutor_makes_a_cohort_and_fills_it(lab, browser):
         assert "qa-roster-first" in in_cohort["qa-roster-year-2"]
         assert "qa-roster-first" not in in_cohort["qa-roster-year-1"]
 
+        # a typo mended: the cohort renamed here and in the assignment picker
+        page.select_option("#roster-cohort", label="qa-roster-year-2")
+        page.wait_for_selector(row, timeout=10_000)
+        page.once("dialog", lambda d: d.accept("qa-roster-year-2b"))
+        page.click("#rename-cohort")
+        page.wait_for_function(
+            "() => document.querySelector('#roster-status').textContent"
+            ".includes('is now qa-roster-year-2b')", timeout=10_000)
+        assert "qa-roster-year-2b" in page.eval_on_selector_all(
+            "#assign-cohort option", "os => os.map(o => o.textContent)")
+        # a cohort with a student stays, and the page says why
+        page.once("dialog", lambda d: d.accept())
+        page.click("#delete-cohort")
+        page.wait_for_function(
+            "() => document.querySelector('#roster-status').textContent"
+            ".includes('still has 1 student')", timeout=10_000)
+        # the emptied one goes, from every picker
+        page.select_option("#roster-cohort", label="qa-roster-year-1")
+        page.wait_for_selector("#no-students:not([hidden])", timeout=10_000)
+        page.once("dialog", lambda d: d.accept())
+        page.click("#delete-cohort")
+        page.wait_for_function(
+            "() => document.querySelector('#roster-status').textContent"
+            ".includes('qa-roster-year-1 deleted')", timeout=10_000)
+        for picker in ("#roster-cohort", "#assign-cohort"):
+            assert "qa-roster-year-1" not in page.eval_on_selector_all(
+                f"{picker} option", "os => os.map(o => o.textContent)")
+        with lab.client("qa-roster-tutor") as c:
+            assert sorted(x["name"] for x in c.get("/api/cohorts").json()) == [
+                "qa-roster-year-2b"]
+
 
 def test_an_admin_sees_and_adds_a_cohorts_tutors(lab, browser):
     with dashboard(lab, browser, "admin") as page:

@@ -15,6 +15,8 @@ export const OPS = {
   cohorts: ["list_cohorts"],
   cohort: ["read_cohort"],
   createCohort: ["create_cohort"],
+  renameCohort: ["update_cohort"],
+  deleteCohort: ["delete_cohort"],
   addMember: ["add_cohort_member"],
   removeMember: ["remove_cohort_member"],
   assign: ["create_assignment"],

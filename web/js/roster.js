@@ -8,8 +8,9 @@ import { call } from "./api.js";
 import { $ } from "./page.js";
 
 /**
- * Fill the card for these cohorts. onChange(cohort?) runs after a member was added or
- * (de)activated, or a cohort made, so the page's other lists can follow.
+ * Fill the card for these cohorts. onChange(cohort?, what?) runs after a member was added,
+ * (de)activated or removed, or a cohort made (what: "made"), renamed or deleted, so the
+ * page's other lists can follow.
  */
 export function initRoster(cohorts, role, selfId, onChange = () => {}) {
   const select = $("#roster-cohort");
@@ -27,6 +28,7 @@ export function initRoster(cohorts, role, selfId, onChange = () => {}) {
     const body = $("#students tbody");
     body.innerHTML = "";
     $("#add-student-form").hidden = !select.value;
+    $("#cohort-actions").hidden = !select.value || everyAccount();
     if (!select.value) {
       $("#no-students").textContent = "No cohort yet: make one below.";
       $("#no-students").hidden = false;
@@ -172,7 +174,33 @@ export function initRoster(cohorts, role, selfId, onChange = () => {}) {
       $("#new-cohort-form").reset();
       status(`cohort ${c.name} made: add its students below`);
       await refresh();
-      onChange(c);
+      onChange(c, "made");
+    } catch (err) { status(err.message); }
+  });
+
+  // A typo in a cohort's name, a finished year: rename it, or delete it once no student
+  // is left in it (the hub refuses before; attempts belong to students and stay).
+  $("#rename-cohort").addEventListener("click", async () => {
+    const option = select.options[select.selectedIndex];
+    const name = prompt(`New name for ${option.textContent}`, option.textContent);
+    if (name === null || name.trim() === option.textContent) return;
+    try {
+      const c = await call("renameCohort", { params: { cohort_id: cohortId() }, body: { name } });
+      status(`${option.textContent} is now ${c.name}`);
+      option.textContent = c.name;
+      onChange(c, "renamed");
+    } catch (err) { status(err.message); }
+  });
+  $("#delete-cohort").addEventListener("click", async () => {
+    const option = select.options[select.selectedIndex];
+    if (!confirm(`Delete the cohort ${option.textContent}? Its assignments go with it; its students' attempts stay.`)) return;
+    try {
+      await call("deleteCohort", { params: { cohort_id: cohortId() } });
+      status(`cohort ${option.textContent} deleted`);
+      const gone = { id: Number(option.value), name: option.textContent };
+      option.remove();
+      await refresh();
+      onChange(gone, "deleted");
     } catch (err) { status(err.message); }
   });
 

@@ -45,8 +45,13 @@ async function fillForms() {
   }
   fillStudents(users);
   window.__fillsim.cohorts = cohorts;
-  initRoster(cohorts, auth.role, auth.userId, async (cohort) => {
-    if (cohort) $("#assign-cohort").add(new Option(cohort.name, cohort.id));
+  initRoster(cohorts, auth.role, auth.userId, async (cohort, what) => {
+    const picker = $("#assign-cohort");
+    const option = cohort && [...picker.options].find((o) => o.value === String(cohort.id));
+    if (what === "made") picker.add(new Option(cohort.name, cohort.id));
+    if (what === "renamed" && option) option.textContent = cohort.name;
+    if (what === "deleted" && option) option.remove();
+    if (what === "renamed" || what === "deleted") refreshAssignments();
     fillStudents(await call("users").catch(() => []));
   });
   $("#assign-form").addEventListener("submit", async (ev) => {

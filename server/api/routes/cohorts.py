@@ -2,9 +2,19 @@
 
 from __future__ import annotations
 
+import logging
+
 import sqlalchemy as sa
 from fastapi import APIRouter, HTTPException, status
-from fillsim.schemas.api import CohortCreate, CohortDetail, CohortPublic, ErrorBody, MemberAdd, Role
+from fillsim.schemas.api import (
+    CohortCreate,
+    CohortDetail,
+    CohortPublic,
+    CohortUpdate,
+    ErrorBody,
+    MemberAdd,
+    Role,
+)
 from fillsim.server.api.deps import (
     CurrentUser,
     IdPath,
@@ -17,7 +27,10 @@ from fillsim.server.store import users as user_queries
 from fillsim.server.store.tables import cohort_members, cohorts
 
 router = APIRouter(prefix="/cohorts", tags=["cohorts"])
+log = logging.getLogger(__name__)
 ERRORS = {401: {"model": ErrorBody}, 403: {"model": ErrorBody}, 404: {"model": ErrorBody}}
+CONFLICT = {**ERRORS, 409: {"model": ErrorBody}}
+NAME_TAKEN = "a cohort of that name exists"
 
 
 def _visible_cohort(conn: sa.Connection, user: sa.Row, cohort_id: int) -> sa.Row:
@@ -36,12 +49,11 @@ def _managed_cohort(conn: sa.Connection, user: sa.Row, cohort_id: int) -> sa.Row
     return cohort
 
 
-@router.post("", response_model=CohortPublic, status_code=201,
-             responses={**ERRORS, 409: {"model": ErrorBody}})
+@router.post("", response_model=CohortPublic, status_code=201, responses=CONFLICT)
 def create_cohort(body: CohortCreate, conn: SessionDep, user: TutorUser,
                   settings: SettingsDep) -> sa.Row:
-    if conn.execute(sa.select(cohorts.c.id).where(cohorts.c.name == body.name)).first():
-        raise HTTPException(status.HTTP_409_CONFLICT, "a cohort of that name exists")
+    if user_queries.cohort_named(conn, body.name):
+        raise HTTPException(status.HTTP_409_CONFLICT, NAME_TAKEN)
     cohort_id = user_queries.create_cohort(conn, body.name, settings.lab)
     if user.role == Role.TUTOR:
         user_queries.add_member(conn, cohort_id, user.id)  # its creator teaches it
@@ -64,6 +76,34 @@ def read_cohort(cohort_id: IdPath, conn: SessionDep, user: CurrentUser) -> Cohor
     if user.role == Role.STUDENT:  # classmates' names are not a student's business
         members = [m for m in members if m.role != Role.STUDENT or m.id == user.id]
     return CohortDetail.model_validate({**cohort._mapping, "members": members})
+
+
+@router.patch("/{cohort_id}", response_model=CohortPublic, responses=CONFLICT)
+def update_cohort(cohort_id: IdPath, body: CohortUpdate, conn: SessionDep,
+                  user: TutorUser) -> sa.Row:
+    """Rename a cohort (its tutors, an admin)."""
+    _managed_cohort(conn, user, cohort_id)
+    same = user_queries.cohort_named(conn, body.name)
+    if same is not None and same.id != cohort_id:
+        raise HTTPException(status.HTTP_409_CONFLICT, NAME_TAKEN)
+    user_queries.rename_cohort(conn, cohort_id, body.name)
+    log.info("%s %r renamed cohort %d to %r", user.role, user.username, cohort_id, body.name)
+    return user_queries.cohort_by_id(conn, cohort_id)
+
+
+@router.delete("/{cohort_id}", status_code=204, responses=CONFLICT)
+def delete_cohort(cohort_id: IdPath, conn: SessionDep, user: TutorUser) -> None:
+    """Delete a cohort without students (its tutors, an admin): one made by mistake, or a
+    finished year whose students moved on. Its assignments go with it; every attempt
+    stays with its student."""
+    cohort = _managed_cohort(conn, user, cohort_id)
+    students = sum(m.role == Role.STUDENT for m in user_queries.members(conn, cohort_id))
+    if students:
+        raise HTTPException(status.HTTP_409_CONFLICT,
+                            f"{cohort.name} still has {students} student"
+                            f"{'s' if students != 1 else ''}: move or remove them first")
+    user_queries.delete_cohort(conn, cohort_id)
+    log.info("%s %r deleted cohort %r", user.role, user.username, cohort.name)
 
 
 @router.post("/{cohort_id}/members", response_model=CohortDetail, status_code=201,

@@ -227,6 +227,7 @@ async function refreshFinished() {
     cells.forEach((v, i) => {
       const td = tr.insertCell();
       td.textContent = v;
+      if (i === 2) td.title = a.end_reason; // who or what ended it
       if (i === 4) td.className = "num";
       if (i === 5) td.className = bandClass(band);
     });

@@ -59,6 +59,10 @@ def test_tutor_watching_an_attempt_that_ends_gets_the_students_report(
     assert OWNER in text, text
     href = ended.query_selector("a").get_attribute("href")
     assert href == f"/report.html?student={lab.ids[OWNER]}&session={owners_session}", href
+    # and why, once the hub recorded it: the tutor ended it (end_attempt)
+    page.wait_for_function(
+        "() => document.querySelector('.warning-ended').textContent"
+        ".includes(\"has ended (ended by tutor 'tutor')\")", timeout=30_000)
     assert not errors, errors
     page.close()
 

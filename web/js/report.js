@@ -13,8 +13,8 @@ import { Resim } from "./resim.js";
 import { forceRange } from "./clinical.js";
 import { hasWebGL2, requireWebGL } from "./webgl.js";
 import { $, initTopbar, fmtDate } from "./page.js";
+import { FINAL } from "./attempts.js";
 
-const FINAL = new Set(["ended", "idle_ended", "interrupted", "failed"]);
 // events drawn on the force plot (excessive force shows in the plot's red band already)
 const MARKED_EVENTS = new Set(["dispense", "cure", "reset", "paused", "resumed", "disconnect"]);
 const charts = [];

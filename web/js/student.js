@@ -4,6 +4,7 @@
 
 import { requireLogin } from "./auth.js";
 import { call, loginHolds } from "./api.js";
+import { FINAL, endedText } from "./attempts.js";
 import { loadWire } from "./wire.js";
 import { ParticleStore } from "./particles.js";
 import { LiveScene } from "./live_scene.js";
@@ -144,10 +145,27 @@ async function runSession(wire, sid, watching) {
   // the report of the student watched.
   const studentId = a?.student_id ?? (watching ? null : auth.userId);
   const reportHref = `/report.html?${studentId ? `student=${studentId}&` : ""}session=${encodeURIComponent(sid)}`;
-  const showEnded = () => hud.warn("ended", "This attempt has ended.", {
+  const endedLink = {
     href: reportHref,
     text: watching ? `See ${a?.student_username ?? "the student"}'s progress report` : "See your progress report",
-  });
+  };
+  // Then why, once the hub has recorded it (the worker's end event trails its last frame).
+  let endedMessage = null; // null: not ended (yet)
+  const showEnded = async () => {
+    if (endedMessage !== null) { hud.warn("ended", endedMessage, endedLink); return; }
+    endedMessage = endedText(null, !watching);
+    hud.warn("ended", endedMessage, endedLink);
+    for (let tries = 0; tries < 20; tries++) {
+      const st = await call("session", { params: { session_id: sid } }).catch(() => null);
+      if (!st) return;
+      if (FINAL.has(st.attempt.status)) {
+        endedMessage = endedText(st.attempt, !watching);
+        hud.warn("ended", endedMessage, endedLink);
+        return;
+      }
+      await new Promise((r) => setTimeout(r, 500));
+    }
+  };
 
   // A refused stream (not yours, no such session, login gone) never comes back: the
   // actions stop too, and the HUD says why instead of promising a reconnect.

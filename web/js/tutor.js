@@ -13,9 +13,9 @@ import { formatTime } from "./hud.js";
 import { overallBand, bandClass } from "./scores.js";
 import { $, initTopbar, fmtDate, fmtDay } from "./page.js";
 import { initRoster } from "./roster.js";
+import { FINAL } from "./attempts.js";
 
 const POLL_MS = 2000;
-const FINAL = new Set(["ended", "idle_ended", "interrupted", "failed"]);
 
 const auth = requireLogin(["tutor", "admin"]);
 if (auth) main().catch((err) => { console.error(err); $("#live-count").textContent = err.message; });

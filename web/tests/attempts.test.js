@@ -1,0 +1,23 @@
+// How the live view words an attempt's end (web/js/attempts.js).
+import { test } from "node:test";
+import assert from "node:assert/strict";
+import { endedText } from "../js/attempts.js";
+
+test("an ended attempt says who or what ended it", () => {
+  const a = { status: "ended", end_reason: "the exercise's time ran out" };
+  assert.equal(endedText(a, true), "This attempt has ended (the exercise's time ran out).");
+  assert.equal(endedText({ status: "ended", end_reason: "ended by tutor 'kim'" }, true),
+    "This attempt has ended (ended by tutor 'kim').");
+});
+
+test("the student is not told that they ended it themselves; a tutor is", () => {
+  const a = { status: "ended", end_reason: "ended by its student" };
+  assert.equal(endedText(a, true), "This attempt has ended.");
+  assert.equal(endedText(a, false), "This attempt has ended (ended by its student).");
+});
+
+test("no reason while the hub has not recorded the end", () => {
+  assert.equal(endedText(null, true), "This attempt has ended.");
+  assert.equal(endedText({ status: "running", end_reason: "" }, false), "This attempt has ended.");
+  assert.equal(endedText({ status: "interrupted", end_reason: "" }, false), "This attempt has ended.");
+});

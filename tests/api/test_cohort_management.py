@@ -80,3 +80,19 @@ def test_deleting_a_cohort_keeps_every_attempt(lab):
         report = c.get(f"/api/reports/students/{lab.ids['carol']}").json()
         assert sid in [a["session_id"] for a in report["attempts"]]
         assert c.get(f"/api/users/{lab.ids['tutor2']}").status_code == 200
+
+
+def test_a_name_taken_meanwhile_is_a_conflict_not_a_crash(lab):
+    """Two renames at once both pass the check before the write; the table's unique
+    constraint refuses the second with the same 409."""
+    from fastapi import HTTPException
+    from fillsim.server.api.routes.cohorts import _name_unique
+    from fillsim.server.store import users as user_queries
+
+    with lab.client("tutor") as c:
+        assert c.post("/api/cohorts", json={"name": "race-name"}).status_code == 201
+    with lab.app.state.store.engine.connect() as conn:
+        with pytest.raises(HTTPException) as refused, _name_unique():
+            user_queries.create_cohort(conn, "race-name", "cohortlab")
+        conn.rollback()
+    assert refused.value.status_code == 409 and "exists" in refused.value.detail

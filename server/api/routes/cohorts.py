@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import logging
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 import sqlalchemy as sa
 from fastapi import APIRouter, HTTPException, status
@@ -33,6 +35,16 @@ CONFLICT = {**ERRORS, 409: {"model": ErrorBody}}
 NAME_TAKEN = "a cohort of that name exists"
 
 
+@contextmanager
+def _name_unique() -> Iterator[None]:
+    # The check before a write cannot see a simultaneous request's same name: the table's
+    # unique constraint then refuses it, with the same answer.
+    try:
+        yield
+    except sa.exc.IntegrityError as exc:
+        raise HTTPException(status.HTTP_409_CONFLICT, NAME_TAKEN) from exc
+
+
 def _visible_cohort(conn: sa.Connection, user: sa.Row, cohort_id: int) -> sa.Row:
     cohort = user_queries.cohort_by_id(conn, cohort_id)
     if cohort is None:
@@ -54,7 +66,8 @@ def create_cohort(body: CohortCreate, conn: SessionDep, user: TutorUser,
                   settings: SettingsDep) -> sa.Row:
     if user_queries.cohort_named(conn, body.name):
         raise HTTPException(status.HTTP_409_CONFLICT, NAME_TAKEN)
-    cohort_id = user_queries.create_cohort(conn, body.name, settings.lab)
+    with _name_unique():
+        cohort_id = user_queries.create_cohort(conn, body.name, settings.lab)
     if user.role == Role.TUTOR:
         user_queries.add_member(conn, cohort_id, user.id)  # its creator teaches it
     return user_queries.cohort_by_id(conn, cohort_id)
@@ -86,7 +99,8 @@ def update_cohort(cohort_id: IdPath, body: CohortUpdate, conn: SessionDep,
     same = user_queries.cohort_named(conn, body.name)
     if same is not None and same.id != cohort_id:
         raise HTTPException(status.HTTP_409_CONFLICT, NAME_TAKEN)
-    user_queries.rename_cohort(conn, cohort_id, body.name)
+    with _name_unique():
+        user_queries.rename_cohort(conn, cohort_id, body.name)
     log.info("%s %r renamed cohort %d to %r", user.role, user.username, cohort_id, body.name)
     return user_queries.cohort_by_id(conn, cohort_id)
 

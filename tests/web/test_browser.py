@@ -179,8 +179,25 @@ def test_tutor_sees_and_opens_the_session(lab, browser, student_page, shots):
     page.click(card)
     page.wait_for_url(f"**/student.html?session={sid}")
     page.wait_for_function("window.__fillsim && window.__fillsim.frames > 5", timeout=60_000)
-    assert page.is_hidden("#actions"), "a watching tutor gets no student actions"
+    for button in ("#act-dispense", "#act-cure", "#act-reset"):
+        assert page.is_hidden(button), f"a watching tutor got the student's {button}"
     shots(page, "tutor-watching")
+
+    # the tutor pauses the attempt (a word with the student) and resumes it
+    page.click("#act-pause")
+    page.wait_for_function("document.querySelector('#act-pause').textContent === 'Resume'",
+                           timeout=30_000)
+    with lab.client("tutor") as c:
+        assert c.get(f"/api/sessions/{sid}").json()["attempt"]["status"] == "paused"
+    student_page.wait_for_selector(".warning-paused", timeout=30_000)
+    assert "paused" in student_page.text_content(".warning-paused")
+    page.click("#act-pause")
+    page.wait_for_function("document.querySelector('#act-pause').textContent === 'Pause'",
+                           timeout=30_000)
+    student_page.wait_for_selector(".warning-paused", state="detached", timeout=30_000)
+    with lab.client("tutor") as c:
+        assert c.get(f"/api/sessions/{sid}").json()["attempt"]["status"] == "running"
+    assert page.is_visible("#act-end")
     page.close()
 
 

@@ -1,8 +1,8 @@
 """What the student view says about a session it cannot show or that has ended, and its
 start card's layout, in real Chromium against the real hub and worker: a stream refused
 for good (4403) is not announced as reconnecting and the actions stop; a tutor watching
-an attempt that ends is pointed at that student's report; the Start button stays inside
-its card whatever the exercises' titles."""
+an attempt ends it from the view and is pointed at that student's report; the Start
+button stays inside its card whatever the exercises' titles."""
 
 from __future__ import annotations
 
@@ -52,14 +52,18 @@ def test_tutor_watching_an_attempt_that_ends_gets_the_students_report(
     page.wait_for_url("**/tutor.html*")
     page.goto(f"{lab.base_url}/student.html?session={owners_session}")
     page.wait_for_function("window.__fillsim && window.__fillsim.frames > 2", timeout=120_000)
-    end_attempt(lab, owners_session)
+    asked = []
+    page.once("dialog", lambda d: (asked.append(d.message), d.accept()))
+    page.click("#act-end")  # the tutor ends it from the watch view
     ended = page.wait_for_selector(".warning-ended", timeout=60_000)
+    assert OWNER in asked[0] and "scored" in asked[0], asked
     text = ended.text_content()
     assert "your" not in text.lower(), text
     assert OWNER in text, text
     href = ended.query_selector("a").get_attribute("href")
     assert href == f"/report.html?student={lab.ids[OWNER]}&session={owners_session}", href
-    # and why, once the hub recorded it: the tutor ended it (end_attempt)
+    assert page.is_disabled("#act-end") and page.is_disabled("#act-pause")  # all over
+    # and why, once the hub recorded it: the tutor ended it
     page.wait_for_function(
         "() => document.querySelector('.warning-ended').textContent"
         ".includes(\"has ended (ended by tutor 'tutor')\")", timeout=30_000)

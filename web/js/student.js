@@ -123,7 +123,13 @@ async function runSession(wire, sid, watching) {
   $("#title").textContent = a ? `${exercise?.title ?? a.exercise} · ${a.student_username}${watching ? " (watching)" : ""}` : sid;
   const hud = new Hud($("#hud"));
   hud.setRange(forceRange(exercise));
-  if (watching) $("#actions").hidden = true;
+  // A tutor watching supervises: pause or resume the attempt, or end it; the material
+  // and the tool stay the student's.
+  if (watching) {
+    for (const id of ["#act-dispense", "#act-cure", "#act-reset"]) $(id).hidden = true;
+    $("#tg-drive").closest("label").hidden = true; // nothing to drive
+    $("#act-pause").hidden = false;
+  }
 
   // Without WebGL 2 the 3D view says why; the stream, the HUD and the actions still run.
   const gl = requireWebGL($("#view"));
@@ -153,6 +159,7 @@ async function runSession(wire, sid, watching) {
   let endedMessage = null; // null: not ended (yet)
   const showEnded = async () => {
     if (endedMessage !== null) { hud.warn("ended", endedMessage, endedLink); return; }
+    for (const b of $("#actions").querySelectorAll("button")) b.disabled = true; // all over
     endedMessage = endedText(null, !watching);
     hud.warn("ended", endedMessage, endedLink);
     for (let tries = 0; tries < 20; tries++) {
@@ -206,6 +213,8 @@ async function runSession(wire, sid, watching) {
       view?.requestRender();
       probe.frames++;
       probe.lastFrame = f;
+      if (watching) $("#act-pause").textContent = stream.paused ? "Resume" : "Pause";
+      hud.warn("paused", stream.paused && !stream.ended ? "This attempt is paused: its clock has stopped." : null);
       if (f.flags & wire.flags.FRAME_ENDED) showEnded();
     },
     onStatus: (s, d) => {
@@ -232,7 +241,6 @@ async function runSession(wire, sid, watching) {
     $("#tg-drive").addEventListener("change", (e) => { drive.driveMode = e.target.checked; });
   }
 
-  if (watching) return;
   const status = $("#action-status");
   const act = async (label, name, body, after) => {
     if (refused) return; // the keys still come here; the buttons are disabled
@@ -245,6 +253,18 @@ async function runSession(wire, sid, watching) {
       status.textContent = `${label}: ${err.message}`;
     }
   };
+  $("#act-end").addEventListener("click", () => {
+    const whose = watching ? `${a?.student_username ?? "the student"}'s attempt` : "this attempt";
+    if (!confirm(`End ${whose}? It will be scored as it stands.`)) return;
+    act("End", "end", undefined, () => { sender?.stop(); showEnded(); });
+  });
+  if (watching) {
+    $("#act-pause").addEventListener("click", () => {
+      if (stream.paused) act("Resume", "resume");
+      else act("Pause", "pause");
+    });
+    return;
+  }
   const flash = (on, off, seconds) => {
     if (!gl) return; // nothing to show without the 3D view
     on(); view.requestRender(); setTimeout(() => { off(); view.requestRender(); }, seconds * 1000);
@@ -261,10 +281,6 @@ async function runSession(wire, sid, watching) {
   $("#act-dispense").addEventListener("click", dispense);
   $("#act-cure").addEventListener("click", cure);
   $("#act-reset").addEventListener("click", () => act("Reset", "reset", undefined, () => { needSync = true; }));
-  $("#act-end").addEventListener("click", () => {
-    if (!confirm("End this attempt? It will be scored.")) return;
-    act("End", "end", undefined, () => { sender?.stop(); showEnded(); });
-  });
   window.addEventListener("keydown", (e) => {
     if (e.target instanceof HTMLInputElement || e.target instanceof HTMLSelectElement) return;
     if (e.key === "d") dispense();

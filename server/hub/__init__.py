@@ -13,7 +13,14 @@ import time
 
 import zenoh
 from fillsim.schemas import wire
-from fillsim.schemas.control import Reply, SessionCommand, SessionStats, StartSession
+from fillsim.schemas.control import (
+    EndReason,
+    Reply,
+    SessionCommand,
+    SessionStats,
+    StartSession,
+    end_reason_text,
+)
 from fillsim.schemas.keys import session_key
 from fillsim.server.hub.counters import HubCounters
 from fillsim.server.hub.directory import WorkerDirectory
@@ -194,7 +201,7 @@ class Hub:
             scores = reply.data.get("scores")
             status = str(reply.data.get("status", "ended"))
             self._finish(live, status if status in ("ended", "idle_ended") else "ended",
-                         request.reason or "ended by request",
+                         end_reason_text(request.reason or EndReason.COMMAND),
                          scores if isinstance(scores, dict) else None)
         return reply
 

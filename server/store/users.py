@@ -87,10 +87,6 @@ def create_cohort(conn: sa.Connection, name: str, lab: str) -> int:
     return int(result.inserted_primary_key[0])
 
 
-def cohort_named(conn: sa.Connection, name: str) -> sa.Row | None:
-    return conn.execute(sa.select(cohorts).where(cohorts.c.name == name)).first()
-
-
 def rename_cohort(conn: sa.Connection, cohort_id: int, name: str) -> None:
     conn.execute(cohorts.update().where(cohorts.c.id == cohort_id).values(name=name))
 

@@ -83,8 +83,8 @@ def test_deleting_a_cohort_keeps_every_attempt(lab):
 
 
 def test_a_name_taken_meanwhile_is_a_conflict_not_a_crash(lab):
-    """Two renames at once both pass the check before the write; the table's unique
-    constraint refuses the second with the same 409."""
+    """The table's unique constraint is what refuses a taken name, so two requests at
+    once for the same name get a 409 for the second, not a 500."""
     from fastapi import HTTPException
     from fillsim.server.api.routes.cohorts import _name_unique
     from fillsim.server.store import users as user_queries

@@ -193,6 +193,7 @@ async function runSession(wire, sid, watching) {
   window.__fillsim = probe;
   let bounds = null; // the scene's [lo, hi] from its STATIC message
   let needSync = true, lastFrames = 0, lastT = performance.now(), frameRate = 0;
+  let shownPaused = false; // what the pause button and the HUD say now
 
   const stream = new FrameStream(wire, sid, {
     onStatic: (st) => {
@@ -213,8 +214,12 @@ async function runSession(wire, sid, watching) {
       view?.requestRender();
       probe.frames++;
       probe.lastFrame = f;
-      if (watching) $("#act-pause").textContent = stream.paused ? "Resume" : "Pause";
-      hud.warn("paused", stream.paused && !stream.ended ? "This attempt is paused: its clock has stopped." : null);
+      const paused = stream.paused && !stream.ended;
+      if (paused !== shownPaused) { // on a change only: this runs for every frame
+        shownPaused = paused;
+        if (watching) $("#act-pause").textContent = paused ? "Resume" : "Pause";
+        hud.warn("paused", paused ? "This attempt is paused: its clock has stopped." : null);
+      }
       if (f.flags & wire.flags.FRAME_ENDED) showEnded();
     },
     onStatus: (s, d) => {

@@ -37,8 +37,8 @@ NAME_TAKEN = "a cohort of that name exists"
 
 @contextmanager
 def _name_unique() -> Iterator[None]:
-    # The check before a write cannot see a simultaneous request's same name: the table's
-    # unique constraint then refuses it, with the same answer.
+    # The table's unique constraint is the one check of a name (a look before the write
+    # would not see a simultaneous request's same name).
     try:
         yield
     except sa.exc.IntegrityError as exc:
@@ -64,8 +64,6 @@ def _managed_cohort(conn: sa.Connection, user: sa.Row, cohort_id: int) -> sa.Row
 @router.post("", response_model=CohortPublic, status_code=201, responses=CONFLICT)
 def create_cohort(body: CohortCreate, conn: SessionDep, user: TutorUser,
                   settings: SettingsDep) -> sa.Row:
-    if user_queries.cohort_named(conn, body.name):
-        raise HTTPException(status.HTTP_409_CONFLICT, NAME_TAKEN)
     with _name_unique():
         cohort_id = user_queries.create_cohort(conn, body.name, settings.lab)
     if user.role == Role.TUTOR:
@@ -96,10 +94,7 @@ def update_cohort(cohort_id: IdPath, body: CohortUpdate, conn: SessionDep,
                   user: TutorUser) -> sa.Row:
     """Rename a cohort (its tutors, an admin)."""
     _managed_cohort(conn, user, cohort_id)
-    same = user_queries.cohort_named(conn, body.name)
-    if same is not None and same.id != cohort_id:
-        raise HTTPException(status.HTTP_409_CONFLICT, NAME_TAKEN)
-    with _name_unique():
+    with _name_unique():  # its own name again is no conflict: the same row
         user_queries.rename_cohort(conn, cohort_id, body.name)
     log.info("%s %r renamed cohort %d to %r", user.role, user.username, cohort_id, body.name)
     return user_queries.cohort_by_id(conn, cohort_id)

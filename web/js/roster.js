@@ -172,9 +172,9 @@ export function initRoster(cohorts, role, selfId, onChange = () => {}) {
       select.insertBefore(new Option(c.name, c.id), select.querySelector(`option[value="${ALL}"]`));
       select.value = String(c.id);
       $("#new-cohort-form").reset();
+      onChange(c, "made"); // offered for assignments at once
       status(`cohort ${c.name} made: add its students below`);
       await refresh();
-      onChange(c, "made");
     } catch (err) { status(err.message); }
   });
 
@@ -186,9 +186,10 @@ export function initRoster(cohorts, role, selfId, onChange = () => {}) {
     if (name === null || name.trim() === option.textContent) return;
     try {
       const c = await call("renameCohort", { params: { cohort_id: cohortId() }, body: { name } });
-      status(`${option.textContent} is now ${c.name}`);
+      const before = option.textContent;
       option.textContent = c.name;
-      onChange(c, "renamed");
+      onChange(c, "renamed"); // the page's other pickers follow at once
+      status(`${before} is now ${c.name}`);
     } catch (err) { status(err.message); }
   });
   $("#delete-cohort").addEventListener("click", async () => {
@@ -196,11 +197,11 @@ export function initRoster(cohorts, role, selfId, onChange = () => {}) {
     if (!confirm(`Delete the cohort ${option.textContent}? Its assignments go with it; its students' attempts stay.`)) return;
     try {
       await call("deleteCohort", { params: { cohort_id: cohortId() } });
-      status(`cohort ${option.textContent} deleted`);
       const gone = { id: Number(option.value), name: option.textContent };
       option.remove();
+      onChange(gone, "deleted"); // the page's other pickers drop it at once
+      status(`cohort ${gone.name} deleted`);
       await refresh();
-      onChange(gone, "deleted");
     } catch (err) { status(err.message); }
   });
 

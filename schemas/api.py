@@ -203,6 +203,8 @@ class LiveState(_Reply):
     tool_force: Vec3
     paused: bool
     ended: bool
+    # while paused: who or what paused it ("paused by tutor 'x'"), when the hub knows
+    pause_reason: str | None = None
     frames_received: int
     viewers: int
 

@@ -68,6 +68,32 @@ def end_reason_text(reason: str) -> str:
         return reason
 
 
+class PauseReason(enum.StrEnum):
+    """Why a worker paused or resumed a session (the "reason" of those events)."""
+
+    COMMAND = "command"  # a request; the request's own reason says whose
+    IDLE = "idle"  # paused: no pose past the idle limit; the next pose resumes it
+    SEEK = "seek"  # paused: a replay where it was sought
+    POSE = "pose"  # resumed: a pose after an idle pause
+
+
+PAUSE_REASON_TEXT = {
+    PauseReason.COMMAND: "paused by request",
+    PauseReason.IDLE: "paused without tool input (moving the tool goes on)",
+    PauseReason.SEEK: "paused where the replay was sought",
+    PauseReason.POSE: "resumed by the tool's movement",
+}
+
+
+def pause_reason_text(reason: str) -> str:
+    """What a paused session says of why: the text of a worker's code, anything else (a
+    request's own reason) as it came."""
+    try:
+        return PAUSE_REASON_TEXT[PauseReason(reason)]
+    except ValueError:
+        return reason
+
+
 class WorkerCapacity(_Model):
     worker_id: str
     device: str  # Warp's name of the device, e.g. "cpu" or "NVIDIA H100 80GB HBM3"
@@ -143,7 +169,8 @@ class SessionCommand(_Model):
     # seek (replay sessions only): replay time to go to; restarts from 0 when it is earlier
     # than now and fast-forwards without frames; a paused replay stays paused there.
     time_s: ReplayTime | None = None
-    # end only: who ended it and why, recorded with the attempt ("ended by tutor 'x'").
+    # pause and end: who did it, recorded with the attempt ("ended by tutor 'x'") and, for
+    # a pause, shown to the student while it lasts ("paused by tutor 'x'").
     reason: str | None = Field(default=None, min_length=1, max_length=200)
 
 

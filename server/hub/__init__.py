@@ -15,11 +15,13 @@ import zenoh
 from fillsim.schemas import wire
 from fillsim.schemas.control import (
     EndReason,
+    PauseReason,
     Reply,
     SessionCommand,
     SessionStats,
     StartSession,
     end_reason_text,
+    pause_reason_text,
 )
 from fillsim.schemas.keys import session_key
 from fillsim.server.hub.counters import HubCounters
@@ -186,7 +188,9 @@ class Hub:
             return entry.client
         return make_client(self.session, self.lab, live.worker_id, self.rpc_timeout_s)
 
-    def command(self, session_id: str, action: str, **fields) -> Reply:
+    def command(self, session_id: str, action: str, *, user_id: int | None = None,
+                **fields) -> Reply:
+        """One request to the session's worker; user_id: who asked (kept with a pause)."""
         live = self.live(session_id)
         request = SessionCommand(session_id=session_id, action=action, **fields)
         try:
@@ -197,6 +201,11 @@ class Hub:
             raise WorkerFailed(str(exc)) from exc
         except RPC_ERRORS as exc:
             raise WorkerFailed(str(exc)) from exc
+        if reply.ok and action == "pause" and user_id is not None:
+            live.paused_by_request(pause_reason_text(request.reason or PauseReason.COMMAND),
+                                   user_id)
+        elif reply.ok and action in ("resume", "reset"):
+            live.resumed(by_request=True)
         if action == "end" and reply.ok:
             scores = reply.data.get("scores")
             status = str(reply.data.get("status", "ended"))

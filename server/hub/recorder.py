@@ -10,7 +10,13 @@ import logging
 from collections.abc import Callable
 
 import zenoh
-from fillsim.schemas.control import SessionEvent, TelemetryBatch, end_reason_text
+from fillsim.schemas.control import (
+    PauseReason,
+    SessionEvent,
+    TelemetryBatch,
+    end_reason_text,
+    pause_reason_text,
+)
 from fillsim.schemas.keys import all_sessions_key, session_id_from_key
 from fillsim.server.hub.counters import HubCounters
 from fillsim.server.hub.sessions import SessionRegistry
@@ -76,6 +82,18 @@ class Recorder:
             return None
         return live.attempt_id
 
+    def _note_pause_state(self, event: SessionEvent) -> None:
+        """The worker's own pauses and resumes (idle, a pose after it) reach the live
+        session here; a request's are noted by the hub from its reply."""
+        live = self.registry.get(event.session_id)
+        reason = str(event.data.get("reason") or "")
+        if live is None or reason not in (PauseReason.IDLE, PauseReason.POSE):
+            return
+        if event.kind == "paused":
+            live.paused_by_worker(pause_reason_text(reason))
+        else:
+            live.resumed(by_request=False)
+
     def _on_telemetry(self, sample: zenoh.Sample) -> None:
         self.counters.message("telemetry")
         try:
@@ -103,9 +121,10 @@ class Recorder:
         self.writer.add_event(attempt_id, event.t, event.kind, data)
         status = final_status(event)
         if status is None:
-            if event.kind in ("paused", "resumed"):
+            if event.kind in ("paused", "resumed", "reset"):  # a reset scene runs
                 self.writer.set_status(attempt_id, "paused" if event.kind == "paused"
                                        else "running")
+                self._note_pause_state(event)
             return
         scores = event.data.get("scores")
         reason = end_reason_text(str(event.data.get("reason") or event.data.get("message")

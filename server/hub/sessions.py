@@ -29,6 +29,24 @@ class LiveSession:
     force_subscriber: object | None = None
     scene: dict = field(default_factory=dict)  # the worker's facts: bounds, tool start, ...
     started: bool = False  # the worker accepted it (scene is set)
+    # While paused: why, in words, and the user whose request paused it (None when the
+    # worker paused it itself); a tutor's pause is theirs to lift, not the student's.
+    pause_reason: str | None = None
+    paused_by: int | None = None
+
+    def paused_by_request(self, reason: str, user_id: int) -> None:
+        self.pause_reason, self.paused_by = reason, user_id
+
+    def paused_by_worker(self, reason: str) -> None:
+        """The worker's own pause (idle): it does not replace a person's."""
+        if self.paused_by is None:
+            self.pause_reason = reason
+
+    def resumed(self, by_request: bool) -> None:
+        """A request lifts any pause; the worker's own resume (a pose after an idle pause)
+        only its own."""
+        if by_request or self.paused_by is None:
+            self.pause_reason, self.paused_by = None, None
 
     def next_seq(self) -> int:
         self.pose_seq = (self.pose_seq + 1) & 0xFFFFFFFF

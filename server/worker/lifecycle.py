@@ -16,6 +16,7 @@ import zenoh
 from fillsim.schemas import keys, wire
 from fillsim.schemas.control import (
     EndReason,
+    PauseReason,
     Reply,
     SessionCommand,
     SessionStatus,
@@ -142,7 +143,12 @@ class Lifecycle:
         }
 
     # ------------------------------------------------------------------ pause / resume
-    def pause(self, s: LiveSession, reason: str = "command") -> None:
+    def pause(self, s: LiveSession, reason: str = PauseReason.COMMAND) -> None:
+        if s.status is SessionStatus.PAUSED and reason != s.pause_reason:
+            # a request over the worker's own pause holds it: a pose no longer resumes it
+            s.pause_reason = reason
+            self.loop.event(s, "paused", {"reason": reason})
+            return
         if s.status is not SessionStatus.RUNNING:
             return
         s.view.park()
@@ -151,7 +157,7 @@ class Lifecycle:
         self.loop.event(s, "paused", {"reason": reason})
         self.loop.publish_frame(s, time.perf_counter())
 
-    def resume(self, s: LiveSession, reason: str = "command") -> None:
+    def resume(self, s: LiveSession, reason: str = PauseReason.COMMAND) -> None:
         if s.status is not SessionStatus.PAUSED:
             return
         s.view.unpark()
@@ -285,9 +291,9 @@ class Lifecycle:
                 return Reply(ok=False, error="seek needs time_s")
             return self.seek(s, cmd.time_s)
         if action == "pause":
-            self.pause(s, reason="command")
+            self.pause(s, reason=cmd.reason or PauseReason.COMMAND)
         elif action == "resume":
-            self.resume(s, reason="command")
+            self.resume(s, reason=cmd.reason or PauseReason.COMMAND)
         elif action == "reset":
             self.reset(s)
         elif action == "end":

@@ -21,7 +21,13 @@ from typing import Any
 
 import numpy as np
 from fillsim.schemas import wire
-from fillsim.schemas.control import EndReason, SessionCommand, SessionEvent, SessionStatus
+from fillsim.schemas.control import (
+    EndReason,
+    PauseReason,
+    SessionCommand,
+    SessionEvent,
+    SessionStatus,
+)
 
 from .frames import KIND_WALL, FrameExtras
 from .intake import ReceivedPose, Refusal, clamp_pose
@@ -167,8 +173,8 @@ class SimLoop:
                 else:
                     self._answer_refused(s, refused)
             if pose is not None:
-                if s.status is SessionStatus.PAUSED and s.pause_reason == "idle":
-                    self.lifecycle.resume(s, reason="pose")
+                if s.status is SessionStatus.PAUSED and s.pause_reason == PauseReason.IDLE:
+                    self.lifecycle.resume(s, reason=PauseReason.POSE)
                 if s.status is SessionStatus.RUNNING:
                     fresh[s.session_id] = pose
                     if s.disconnected:
@@ -347,7 +353,7 @@ class SimLoop:
                 s.disconnected = True
                 self.event(s, "disconnect", {"no_pose_for_s": age})
             if age > cfg.idle_pause_after_s:
-                self.lifecycle.pause(s, reason="idle")
+                self.lifecycle.pause(s, reason=PauseReason.IDLE)
             elif s.time_left() <= 0.0:
                 self.lifecycle.end(s, SessionStatus.ENDED, reason=EndReason.TIME_LIMIT)
                 return
@@ -377,7 +383,7 @@ class SimLoop:
                 s.frames.force_keyframe()
                 if s.replay.pause_at_seek:
                     s.replay.pause_at_seek = False
-                    self.lifecycle.pause(s, reason="seek")
+                    self.lifecycle.pause(s, reason=PauseReason.SEEK)
                     return
             if s.replay.finished(rt):
                 self.lifecycle.end(s, SessionStatus.ENDED, reason=EndReason.REPLAY_END)

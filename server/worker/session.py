@@ -94,7 +94,7 @@ class LiveSession:
         self.attempt = attempt
         self.pub = publishers
         self.status = SessionStatus.RUNNING
-        self.pause_reason: str | None = None  # 'idle' when the worker paused it
+        self.pause_reason: str | None = None  # a PauseReason, or the pause request's own words
         self.slot = PoseSlot()
         self.slot.last_ns = time.monotonic_ns()  # idle time counts from the start
         self.refusals = RefusalCounts()

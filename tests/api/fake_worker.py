@@ -136,10 +136,13 @@ class FakeWorker:
         data: dict = {}
         if cmd.action == "pause":
             s.status = "paused"
-            self._event(cmd.session_id, "paused", s.sim_time, {})
+            self._event(cmd.session_id, "paused", s.sim_time, {"reason": cmd.reason or "command"})
         elif cmd.action == "resume":
             s.status = "running"
-            self._event(cmd.session_id, "resumed", s.sim_time, {})
+            self._event(cmd.session_id, "resumed", s.sim_time, {"reason": cmd.reason or "command"})
+        elif cmd.action == "reset":  # a fresh scene, running
+            s.status = "running"
+            self._event(cmd.session_id, "reset", s.sim_time, {})
         elif cmd.action == "dispense":
             self._event(cmd.session_id, "dispense", s.sim_time, {"increment": 1})
             data = {"increment": 1}
@@ -208,6 +211,20 @@ class FakeWorker:
         self.z.put(session_key(self.lab, sid, "force"), wire.encode_force(
             s.force_seq, pose.seq, pose.t_ns, force, flags=flags, stiffness=STIFFNESS,
             penetration=depth, contact_normal=(0, 0, 1), proxy_position=pose.position))
+
+    def pause_by_itself(self, sid: str) -> None:
+        """What a real worker does when no pose came for its idle time: pause, and say so."""
+        with self.lock:
+            s = self.sessions[sid]
+            s.status = "paused"
+        self._event(sid, "paused", s.sim_time, {"reason": "idle"})
+
+    def resume_by_pose(self, sid: str) -> None:
+        """A real worker's answer to a pose after an idle pause: it runs again."""
+        with self.lock:
+            s = self.sessions[sid]
+            s.status = "running"
+        self._event(sid, "resumed", s.sim_time, {"reason": "pose"})
 
     def end_by_itself(self, sid: str, reason: str) -> None:
         """What a real worker does at a time limit or the idle limit: end the session and

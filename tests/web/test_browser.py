@@ -189,8 +189,12 @@ def test_tutor_sees_and_opens_the_session(lab, browser, student_page, shots):
                            timeout=30_000)
     with lab.client("tutor") as c:
         assert c.get(f"/api/sessions/{sid}").json()["attempt"]["status"] == "paused"
-    student_page.wait_for_selector(".warning-paused", timeout=30_000)
-    assert "paused" in student_page.text_content(".warning-paused")
+    # the student reads who paused it, and cannot resume it over the API either
+    student_page.wait_for_function(
+        "(document.querySelector('.warning-paused')?.textContent ?? '')"
+        ".includes(\"paused by tutor 'tutor'\")", timeout=30_000)
+    with lab.client("student") as c:
+        assert c.post(f"/api/sessions/{sid}/resume").status_code == 403
     page.click("#act-pause")
     page.wait_for_function("document.querySelector('#act-pause').textContent === 'Pause'",
                            timeout=30_000)

@@ -163,6 +163,40 @@ def test_idle_session_is_paused_then_ended(endpoint, hub_z, open_driver):
         z.close()
 
 
+def test_a_pose_resumes_an_idle_pause_but_not_a_requested_one(endpoint, hub_z, open_driver):
+    """The worker's own pause (no input) lifts with the next pose; a tutor's pause asked
+    for while it was idle-paused holds against poses until a request resumes it."""
+    from fillsim.server.worker import WorkerClient
+
+    worker, z = make_worker(endpoint, "w-hold", idle_pause_after_s=0.5, idle_end_after_s=60.0)
+    try:
+        client = WorkerClient(hub_z, worker.lab, worker.worker_id)
+        d = open_driver(client)
+        d.send()
+        wait_for(lambda: _stats(client, d.sid).status is SessionStatus.PAUSED, timeout=5.0)
+        d.force_for(d.send()[0])
+        wait_for(lambda: _stats(client, d.sid).status is SessionStatus.RUNNING, timeout=5.0)
+        resumed = [e for e in d.ch.events if e.kind == "resumed"]
+        assert resumed and resumed[0].data["reason"] == "pose"
+
+        wait_for(lambda: _stats(client, d.sid).status is SessionStatus.PAUSED, timeout=5.0)
+        assert _cmd(client, d.sid, "pause", reason="paused by tutor 'kim'").ok
+        wait_for(lambda: [e.data["reason"] for e in d.ch.events if e.kind == "paused"][-1:]
+                 == ["paused by tutor 'kim'"])
+        for _ in range(10):
+            seq, _ = d.send()
+            assert d.force_for(seq).flags & wire.FORCE_PAUSED
+            time.sleep(0.02)
+        assert _stats(client, d.sid).status is SessionStatus.PAUSED
+        assert _cmd(client, d.sid, "resume", reason="resumed by tutor 'kim'").ok
+        assert _stats(client, d.sid).status is SessionStatus.RUNNING
+        wait_for(lambda: [e.data["reason"] for e in d.ch.events if e.kind == "resumed"][-1:]
+                 == ["resumed by tutor 'kim'"])
+    finally:
+        worker.close()
+        z.close()
+
+
 def test_time_limit_ends_the_attempt_and_a_full_worker_refuses(endpoint, hub_z, open_driver):
     from fillsim.server.worker import WorkerClient, WorkerRpcError
     from fillsim.server.worker.exercise_backend import ExerciseLayerBackend

@@ -10,3 +10,12 @@ export function endedText(attempt, own) {
   if (!why || (own && why === "ended by its student")) return "This attempt has ended.";
   return `This attempt has ended (${why}).`;
 }
+
+/** "This attempt was paused by …: its clock has stopped." for the live view; `reason`: the
+ * hub's live pause_reason (null while unknown); `own`: the student reads it. */
+export function pausedText(reason, own) {
+  if (!reason || (own && reason === "paused by its student")) {
+    return "This attempt is paused: its clock has stopped.";
+  }
+  return `This attempt was ${reason}: its clock has stopped.`;
+}

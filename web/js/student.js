@@ -4,7 +4,7 @@
 
 import { requireLogin } from "./auth.js";
 import { call, loginHolds } from "./api.js";
-import { FINAL, endedText } from "./attempts.js";
+import { FINAL, endedText, pausedText } from "./attempts.js";
 import { loadWire } from "./wire.js";
 import { ParticleStore } from "./particles.js";
 import { LiveScene } from "./live_scene.js";
@@ -194,6 +194,19 @@ async function runSession(wire, sid, watching) {
   let bounds = null; // the scene's [lo, hi] from its STATIC message
   let needSync = true, lastFrames = 0, lastT = performance.now(), frameRate = 0;
   let shownPaused = false; // what the pause button and the HUD say now
+  // Who or what paused it comes from the hub (the frame has only the flag), which notes it
+  // when the worker's reply or event arrives: the paused frame can come first.
+  const showPauseReason = async () => {
+    for (let tries = 0; tries < 10 && shownPaused; tries++) {
+      const st = await call("session", { params: { session_id: sid } }).catch(() => null);
+      if (!st?.live?.paused) return;
+      if (st.live.pause_reason) {
+        if (shownPaused) hud.warn("paused", pausedText(st.live.pause_reason, !watching));
+        return;
+      }
+      await new Promise((r) => setTimeout(r, 300));
+    }
+  };
 
   const stream = new FrameStream(wire, sid, {
     onStatic: (st) => {
@@ -218,7 +231,8 @@ async function runSession(wire, sid, watching) {
       if (paused !== shownPaused) { // on a change only: this runs for every frame
         shownPaused = paused;
         if (watching) $("#act-pause").textContent = paused ? "Resume" : "Pause";
-        hud.warn("paused", paused ? "This attempt is paused: its clock has stopped." : null);
+        hud.warn("paused", paused ? pausedText(null, !watching) : null);
+        if (paused) showPauseReason();
       }
       if (f.flags & wire.flags.FRAME_ENDED) showEnded();
     },

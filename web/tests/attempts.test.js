@@ -1,7 +1,7 @@
 // How the live view words an attempt's end (web/js/attempts.js).
 import { test } from "node:test";
 import assert from "node:assert/strict";
-import { endedText } from "../js/attempts.js";
+import { endedText, pausedText } from "../js/attempts.js";
 
 test("an ended attempt says who or what ended it", () => {
   const a = { status: "ended", end_reason: "the exercise's time ran out" };
@@ -20,4 +20,13 @@ test("no reason while the hub has not recorded the end", () => {
   assert.equal(endedText(null, true), "This attempt has ended.");
   assert.equal(endedText({ status: "running", end_reason: "" }, false), "This attempt has ended.");
   assert.equal(endedText({ status: "interrupted", end_reason: "" }, false), "This attempt has ended.");
+});
+
+test("a paused attempt says who paused it, once the hub knows", () => {
+  assert.equal(pausedText("paused by tutor 'kim'", true),
+    "This attempt was paused by tutor 'kim': its clock has stopped.");
+  assert.equal(pausedText(null, true), "This attempt is paused: its clock has stopped.");
+  assert.equal(pausedText("paused by its student", true), "This attempt is paused: its clock has stopped.");
+  assert.equal(pausedText("paused by its student", false),
+    "This attempt was paused by its student: its clock has stopped.");
 });

@@ -165,12 +165,15 @@ def _live_state(hub, session_id: str) -> LiveState | None:
     if view is None or view.latest is None:
         return None
     f = view.latest
+    live = hub.registry.get(session_id)
+    paused = bool(f.flags & FRAME_PAUSED)
     return LiveState(
         sim_time=f.sim_time, fill=f.fill, void_volume=f.void_volume,
         overfill_volume=f.overfill_volume, time_left=f.time_left,
         tool_position=tuple(float(x) for x in f.tool_position),
         tool_force=tuple(float(x) for x in f.tool_force),
-        paused=bool(f.flags & FRAME_PAUSED), ended=bool(f.flags & FRAME_ENDED),
+        paused=paused, ended=bool(f.flags & FRAME_ENDED),
+        pause_reason=live.pause_reason if paused and live is not None else None,
         frames_received=view.frames_received, viewers=view.viewers,
     )
 
@@ -205,11 +208,20 @@ def _supervised_attempt(conn: sa.Connection, user: sa.Row, hub, session_id: str)
     return row
 
 
-def ended_by(user: sa.Row, student_id: int) -> str:
-    """The end reason an attempt keeps when someone ends it: who did."""
+def done_by(verb: str, user: sa.Row, student_id: int) -> str:
+    """What an attempt keeps of a person's pause or end: who did it ("paused by tutor 'x'")."""
     if user.id == student_id:
-        return "ended by its student"
-    return f"ended by {user.role} {user.username!r}"
+        return f"{verb} by its student"
+    return f"{verb} by {user.role} {user.username!r}"
+
+
+def check_not_held(live: LiveSession, user: sa.Row) -> None:
+    """A pause asked for by someone else (a tutor watching) is theirs to lift: the student
+    cannot resume, reset or re-pause out of it, a tutor or an admin can."""
+    if live.paused_by is not None and live.paused_by != user.id and user.role == Role.STUDENT:
+        raise HTTPException(status.HTTP_403_FORBIDDEN,
+                            f"this attempt was {live.pause_reason}: only a tutor or an "
+                            "admin can resume it")
 
 
 @router.get("/{session_id}/connection", response_model=SessionStarted, responses=LIVE_ERRORS)
@@ -229,13 +241,16 @@ def _command(hub, session_id: str, action: str, **fields) -> CommandResult:
 
 
 def _supervise_route(action: str):
+    verb = {"pause": "paused", "resume": "resumed", "end": "ended"}[action]
+
     def handler(session_id: SessionIdPath, conn: SessionDep, user: CurrentUser,
                 hub: HubDep) -> CommandResult:
         row = _supervised_attempt(conn, user, hub, session_id)
         conn.commit()
-        if action == "end":
-            return _command(hub, session_id, action, reason=ended_by(user, row.student_id))
-        return _command(hub, session_id, action)
+        if action in ("pause", "resume"):  # a student's pause must not take over a tutor's
+            check_not_held(hub.live(session_id), user)
+        return _command(hub, session_id, action, user_id=user.id,
+                        reason=done_by(verb, user, row.student_id))
 
     handler.__name__ = f"{action}_session"
     handler.__doc__ = f"{action.capitalize()} a live session (its student, a tutor, an admin)."
@@ -251,9 +266,10 @@ for _action in ("pause", "resume", "end"):
 @router.post("/{session_id}/reset", response_model=CommandResult, responses=LIVE_ERRORS)
 def reset_session(session_id: SessionIdPath, conn: SessionDep, user: CurrentUser,
                   hub: HubDep) -> CommandResult:
-    _owned_live(conn, user, hub, session_id)
+    live = _owned_live(conn, user, hub, session_id)
     conn.commit()
-    return _command(hub, session_id, "reset")
+    check_not_held(live, user)
+    return _command(hub, session_id, "reset", user_id=user.id)
 
 
 @router.post("/{session_id}/dispense", response_model=CommandResult, responses=LIVE_ERRORS)

@@ -114,3 +114,21 @@ def test_the_workers_idle_pause_is_the_students_and_never_replaces_a_tutors(lab_
         _live(c, attempt, paused=True, pause_reason=TUTORS_PAUSE)
     with lab.client("alice") as c:
         assert c.post(f"/api/sessions/{attempt}/resume").status_code == 403
+
+
+def test_resetting_out_of_the_students_own_pause_runs_again_in_the_record(lab_and_worker,
+                                                                           attempt):
+    lab, _ = lab_and_worker
+    with lab.client("alice") as c:
+        assert c.post(f"/api/sessions/{attempt}/pause").status_code == 200
+        _recorded_status(c, attempt, "paused")
+        assert c.post(f"/api/sessions/{attempt}/reset").status_code == 200
+        _recorded_status(c, attempt, "running")
+        assert _live(c, attempt, paused=False)["pause_reason"] is None
+
+
+def _recorded_status(c, sid: str, status: str) -> None:
+    deadline = time.monotonic() + 10.0
+    while (now := c.get(f"/api/sessions/{sid}").json()["attempt"]["status"]) != status:
+        assert time.monotonic() < deadline, (status, now)
+        time.sleep(0.05)

@@ -162,7 +162,8 @@ async function runSession(wire, sid, watching) {
     for (const b of $("#actions").querySelectorAll("button")) b.disabled = true; // all over
     endedMessage = endedText(null, !watching);
     hud.warn("ended", endedMessage, endedLink);
-    for (let tries = 0; tries < 20; tries++) {
+    // every 0.5 s, then less often (up to 5 s apart), for two minutes
+    for (let waited = 0, gap = 500; waited < 120_000; waited += gap, gap = Math.min(gap * 1.5, 5000)) {
       const st = await call("session", { params: { session_id: sid } }).catch(() => null);
       if (!st) return;
       if (FINAL.has(st.attempt.status)) {
@@ -170,7 +171,7 @@ async function runSession(wire, sid, watching) {
         hud.warn("ended", endedMessage, endedLink);
         return;
       }
-      await new Promise((r) => setTimeout(r, 500));
+      await new Promise((r) => setTimeout(r, gap));
     }
   };
 

@@ -58,6 +58,7 @@ def test_poses_per_second_is_per_wall_second(lab, browser):
         page.wait_for_timeout(6000)  # three polls
         shown = page.text_content(health)
         t1, n1, sim1 = _poses_received(lab, sid)
+        assert shown.startswith("paused by tutor 'tutor' · "), shown  # who paused it
         wall_rate = (n1 - n0) / (t1 - t0)
         m = re.search(r"(\d+) poses/s", shown)
         assert m, shown

@@ -19,3 +19,10 @@ export function pausedText(reason, own) {
   }
   return `This attempt was ${reason}: its clock has stopped.`;
 }
+
+/** A live attempt's status for the dashboard's cards: who or what paused it, when the hub
+ * knows (without the parenthetical advice meant for the student). */
+export function liveStatus(attempt, live) {
+  if (live?.paused && live.pause_reason) return live.pause_reason.replace(/ \(.*\)$/, "");
+  return attempt.status;
+}

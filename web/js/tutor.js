@@ -13,7 +13,7 @@ import { formatTime } from "./hud.js";
 import { overallBand, bandClass } from "./scores.js";
 import { $, initTopbar, fmtDate, fmtDay } from "./page.js";
 import { initRoster } from "./roster.js";
-import { FINAL } from "./attempts.js";
+import { FINAL, liveStatus } from "./attempts.js";
 
 const POLL_MS = 2000;
 
@@ -196,7 +196,7 @@ async function refreshSessions(thumbs, cards) {
     const rate = poseRate(c.poses, state?.stats?.poses_received, performance.now());
     const h = health(state, (performance.now() - c.lastFrameAt) / 1000, rate);
     const he = c.el.querySelector(".health");
-    he.textContent = `${a.status} · ${h.text}`;
+    he.textContent = `${liveStatus(a, state?.live)} · ${h.text}`;
     he.className = `health health-${h.level}`;
   }
   for (const [sid, c] of cards) {

@@ -1,7 +1,7 @@
 // How the live view words an attempt's end (web/js/attempts.js).
 import { test } from "node:test";
 import assert from "node:assert/strict";
-import { endedText, pausedText } from "../js/attempts.js";
+import { endedText, liveStatus, pausedText } from "../js/attempts.js";
 
 test("an ended attempt says who or what ended it", () => {
   const a = { status: "ended", end_reason: "the exercise's time ran out" };
@@ -29,4 +29,16 @@ test("a paused attempt says who paused it, once the hub knows", () => {
   assert.equal(pausedText("paused by its student", true), "This attempt is paused: its clock has stopped.");
   assert.equal(pausedText("paused by its student", false),
     "This attempt was paused by its student: its clock has stopped.");
+});
+
+test("a dashboard card says who or what paused the attempt", () => {
+  const a = { status: "paused" };
+  assert.equal(liveStatus(a, { paused: true, pause_reason: "paused by tutor 'kim'" }),
+    "paused by tutor 'kim'");
+  assert.equal(liveStatus(a, {
+    paused: true, pause_reason: "paused without tool input (moving the tool goes on)" }),
+  "paused without tool input");
+  assert.equal(liveStatus(a, { paused: true, pause_reason: null }), "paused");
+  assert.equal(liveStatus({ status: "running" }, { paused: false, pause_reason: null }), "running");
+  assert.equal(liveStatus({ status: "running" }, null), "running");
 });

@@ -213,6 +213,9 @@ class SessionState(_Reply):
     attempt: AttemptPublic
     live: LiveState | None = None
     stats: dict[str, Any] | None = None  # the worker's SessionStats, when it answers
+    # a live session's scene facts from its worker (as SessionStarted.scene): the force
+    # range of its material on its tool (force_range_n, excessive_force_n), bounds, ...
+    scene: dict[str, Any] | None = None
 
 
 class DispenseRequest(_Request):

@@ -63,7 +63,8 @@ class ExerciseLayerBackend:
         # Excessive force: the top of the material's clinical condensation pressure on the
         # active tool's working face (the same limit the condensation score grades).
         tool = built.tools[built.active_tool]
-        excessive = float(built.material.condensation_pressure_pa[1]) * float(tool.face_area_m2)
+        low_pa, high_pa = (float(x) for x in built.material.condensation_pressure_pa)
+        excessive = high_pa * float(tool.face_area_m2)
         return SceneBlueprint(
             spec=spec,
             built=built,
@@ -95,6 +96,9 @@ class ExerciseLayerBackend:
                                   float(built.target.depth_range[0])],
                 "active_tool": str(built.active_tool),
                 "excessive_force_n": excessive,
+                # the material's clinical condensation pressure on that face, in N: the
+                # live view's gauge band (its top is the excessive-force limit)
+                "force_range_n": [low_pa * float(tool.face_area_m2), excessive],
             },
         )
 

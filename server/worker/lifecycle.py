@@ -119,8 +119,11 @@ class Lifecycle:
                         cfg.telemetry_batch_s)
         self.loop.sessions[req.session_id] = s
         # The scale is recorded with the attempt so that a replay rebuilds the same scene.
+        # So is the force band of its material on its tool, for the report's force plot.
         self.loop.event(s, "started", {"exercise": req.exercise, "student": req.student,
-                                       "scale": bp.facts.get("scale")})
+                                       "scale": bp.facts.get("scale"),
+                                       "force_range_n": bp.facts.get("force_range_n"),
+                                       "excessive_force_n": bp.excessive_force_n})
         return Reply(ok=True, data=self.facts(s))
 
     def facts(self, s: LiveSession) -> dict[str, Any]:

@@ -197,6 +197,7 @@ def test_state_commands_and_live_list(hub, attempt):
         assert state["attempt"]["status"] == "running"
         assert state["live"]["frames_received"] > 0 and state["live"]["fill"] == 0.5
         assert state["stats"]["step_time_p99_us"] == 90.0
+        assert state["scene"] and state["scene"] == attempt["scene"]  # the worker's facts
     with hub.client("tutor") as c:
         assert c.post(f"/api/sessions/{sid}/pause").status_code == 200
         live = c.get("/api/sessions?live=true").json()

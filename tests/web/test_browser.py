@@ -102,6 +102,20 @@ def test_live_view_keeps_its_drawing_buffer_only_when_asked(lab, browser, studen
     ctx.close()
 
 
+def test_gauge_marks_the_band_the_worker_scores(lab, student_page):
+    """The HUD's clinical band is the scene's: the material's condensation pressure on the
+    session's own tool face, its red zone from the limit of the excessive-force events."""
+    sid = student_page.evaluate("window.__fillsim.sessionId")
+    with lab.client("tutor") as c:
+        scene = c.get(f"/api/sessions/{sid}").json()["scene"]
+    low, high = scene["force_range_n"]
+    assert high == scene["excessive_force_n"]
+    shown = student_page.evaluate("window.__fillsim.hud.gauge.range")
+    assert shown == {"low": low, "high": high, "excessive": high}
+    label = student_page.text_content(".gauge-label")
+    assert label == f"clinical {float(f'{low:.2g}'):g}–{float(f'{high:.2g}'):g} N", label
+
+
 def test_frames_keep_arriving(student_page):
     page = student_page
     first = page.evaluate("[window.__fillsim.frames, window.__fillsim.lastFrame.seq]")
@@ -232,4 +246,10 @@ def test_finished_attempt_in_report(lab, browser, student_page, shots):
     assert drawn > 1000, "the force plot is empty"
     n_points = page.evaluate("window.__fillsim.forceChart.data.datasets[0].data.length")
     assert n_points > 10, "the force plot has no samples"
+    # its band is the one the attempt's scene was scored with, kept from its start
+    with lab.client("student") as c:
+        events = c.get(f"/api/sessions/{sid}/series").json()["events"]
+    low, high = next(e for e in events if e["kind"] == "started")["data"]["force_range_n"]
+    assert page.evaluate("window.__fillsim.range") == {"low": low, "high": high,
+                                                       "excessive": high}
     shots(page, "report", full_page=True)

@@ -4,6 +4,7 @@ fails one session while the other goes on."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from fillsim.schemas.control import SessionCommand, SessionStatus
 from fillsim.server.exercise.force_excursions import CONTROL_SAMPLES
 from worker_testkit import wait_for
@@ -85,3 +86,18 @@ def test_blowup_fails_one_session_and_spares_the_other(worker, client, open_driv
     assert client.stats(b.sid)[0].status is SessionStatus.RUNNING
     seq, _ = b.send()
     assert np.all(np.isfinite(b.force_for(seq).force))
+
+
+def test_the_scene_states_the_clinical_force_band_it_scores(client, open_driver):
+    """The live view's gauge band and the report's force plot come from the scene: the
+    material's clinical condensation pressure on the scene's own tool face, whose top is
+    the limit excessive-force events are counted against."""
+    d = open_driver(client)
+    low, high = d.facts["force_range_n"]
+    assert high == d.facts["excessive_force_n"] > 0.0
+    # box_practice's flowable composite: 0.05-0.5 MPa [Rosentritt2014, lower end], one face
+    assert low / high == pytest.approx(0.05 / 0.5)
+    wait_for(lambda: "started" in d.ch.event_kinds())
+    started = next(e for e in d.ch.events if e.kind == "started")
+    assert started.data["force_range_n"] == [low, high]  # kept with the attempt
+    assert started.data["excessive_force_n"] == high

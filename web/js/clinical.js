@@ -10,9 +10,14 @@ const RANGES_N = {
   default: [0.6, 2.2],
 };
 
-/** {low, high, excessive} in N for an exercise (ExercisePublic or its details). */
-export function forceRange(exercise) {
-  const given = exercise?.force_range_n ?? exercise?.data?.force_range_n ?? exercise?.clinical_force_n;
+/** {low, high, excessive} in N for an exercise (ExercisePublic or its details); `facts`:
+ * the worker's facts of the attempt's scene (a live session's SessionState.scene, or an
+ * attempt's recorded "started" event), whose force_range_n is the material's clinical
+ * pressure on the scene's own tool, and whose top is the limit the worker scores as
+ * excessive. */
+export function forceRange(exercise, facts = null) {
+  const own = facts?.force_range_n;
+  const given = own ?? exercise?.force_range_n ?? exercise?.data?.force_range_n ?? exercise?.clinical_force_n;
   let low, high;
   if (Array.isArray(given) && given.length === 2) [low, high] = given;
   else {
@@ -21,6 +26,7 @@ export function forceRange(exercise) {
       .find((k) => k !== "default" && (m.includes(k) || m.includes(k.replace("_", " "))));
     [low, high] = RANGES_N[key ?? "default"];
   }
-  const excessive = exercise?.excessive_force_n ?? high * 1.25;
+  const excessive = facts?.excessive_force_n ?? exercise?.excessive_force_n
+    ?? (Array.isArray(own) ? high : high * 1.25);
   return { low, high, excessive };
 }

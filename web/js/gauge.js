@@ -39,7 +39,8 @@ export class ForceGauge {
     this.text = el("text", { x: 60, y: 86, "text-anchor": "middle", class: "gauge-value" });
     s.appendChild(this.text);
     const label = el("text", { x: 60, y: 97, "text-anchor": "middle", class: "gauge-label" });
-    label.textContent = `clinical ${range.low}–${range.high} N`;
+    const n = (v) => String(Number(v.toPrecision(2))); // 0.318 -> "0.32", 2.2 -> "2.2"
+    label.textContent = `clinical ${n(range.low)}–${n(range.high)} N`;
     s.appendChild(label);
     this._ang = ang;
     this.set(this.value);

@@ -18,7 +18,7 @@ import { FINAL } from "./attempts.js";
 // events drawn on the force plot (excessive force shows in the plot's red band already)
 const MARKED_EVENTS = new Set(["dispense", "cure", "reset", "paused", "resumed", "disconnect"]);
 const charts = [];
-const state = { attempts: [], exercises: [], replay: null, series: new Map(), selected: null, charts };
+const state = { attempts: [], exercises: [], replay: null, series: new Map(), selected: null, range: null, charts };
 
 const auth = requireLogin();
 if (auth) main().catch((err) => { console.error(err); $("#report-status").textContent = err.message; });
@@ -197,8 +197,11 @@ async function selectAttempt(a) {
   $("#attempt-section").hidden = false;
   $("#attempt-title").textContent = `Attempt of ${fmtDate(a.started_at)}: ${a.exercise} (${a.status}${a.end_reason ? `: ${a.end_reason}` : ""})`;
   const exercise = state.exercises.find((e) => e.name === a.exercise);
-  const range = forceRange(exercise);
   const series = await seriesOf(a.session_id);
+  // the band of the attempt's own scene, recorded when it started (older attempts: the
+  // material's)
+  const started = series.events?.find((e) => e.kind === "started");
+  const range = state.range = forceRange(exercise, started?.data);
   state.current = series;
   drawForce(series, null, range);
   $("#export-series").disabled = false;
@@ -278,8 +281,7 @@ function setupReplay(range) {
     const ghost = sid ? await seriesOf(sid) : null;
     rp.setGhost(ghost);
     if (resim.active) resim._ghostAt(resim.t);
-    const exercise = state.exercises.find((x) => x.name === state.selected?.exercise);
-    drawForce(state.current, ghost, forceRange(exercise));
+    drawForce(state.current, ghost, state.range);
   });
 }
 

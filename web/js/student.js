@@ -122,7 +122,8 @@ async function runSession(wire, sid, watching) {
   const a = state?.attempt;
   $("#title").textContent = a ? `${exercise?.title ?? a.exercise} · ${a.student_username}${watching ? " (watching)" : ""}` : sid;
   const hud = new Hud($("#hud"));
-  hud.setRange(forceRange(exercise));
+  // the band of this session's material on its tool, as the worker scores it
+  hud.setRange(forceRange(exercise, state?.scene));
   // A tutor watching supervises: pause or resume the attempt, or end it; the material
   // and the tool stay the student's.
   if (watching) {

@@ -189,6 +189,7 @@ def read_session(session_id: SessionIdPath, conn: SessionDep, user: CurrentUser,
     if live is not None:
         stats = hub.stats(live)
         state.stats = stats.model_dump(mode="json") if stats else None
+        state.scene = live.scene or None
     return state
 
 

@@ -30,3 +30,9 @@ export function forceRange(exercise, facts = null) {
     ?? (Array.isArray(own) ? high : high * 1.25);
   return { low, high, excessive };
 }
+
+/** "0.32–1.4 N": a band's ends to two significant digits, as the gauge and the HUD show it. */
+export function bandText(range) {
+  const n = (v) => String(Number(v.toPrecision(2)));
+  return `${n(range.low)}–${n(range.high)} N`;
+}

@@ -1,6 +1,8 @@
 // gauge.js: the tool-force gauge of the HUD, an SVG dial from 0 to twice the excessive
 // force with the material's clinical range marked in green and the excessive zone in red.
 
+import { bandText } from "./clinical.js";
+
 const NS = "http://www.w3.org/2000/svg";
 const A0 = Math.PI * 0.8, A1 = Math.PI * 2.2; // dial sweep (radians, clockwise from +x)
 
@@ -39,8 +41,7 @@ export class ForceGauge {
     this.text = el("text", { x: 60, y: 86, "text-anchor": "middle", class: "gauge-value" });
     s.appendChild(this.text);
     const label = el("text", { x: 60, y: 97, "text-anchor": "middle", class: "gauge-label" });
-    const n = (v) => String(Number(v.toPrecision(2))); // 0.318 -> "0.32", 2.2 -> "2.2"
-    label.textContent = `clinical ${n(range.low)}–${n(range.high)} N`;
+    label.textContent = `clinical ${bandText(range)}`;
     s.appendChild(label);
     this._ang = ang;
     this.set(this.value);

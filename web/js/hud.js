@@ -3,6 +3,7 @@
 // server lag). It only writes to the DOM when a shown value changes.
 
 import { ForceGauge } from "./gauge.js";
+import { bandText } from "./clinical.js";
 
 const MM3 = 1e9; // m^3 -> mm^3
 
@@ -40,7 +41,7 @@ export class Hud {
     this._text("time", formatTime(f.time_left));
     this._text("simtime", `${f.sim_time.toFixed(1)} s`);
     this.warn("force", this.force >= this.gauge.range.excessive
-      ? `Excessive force: ${this.force.toFixed(1)} N (clinical ${this.gauge.range.low}–${this.gauge.range.high} N)` : null);
+      ? `Excessive force: ${this.force.toFixed(1)} N (clinical ${bandText(this.gauge.range)})` : null);
   }
 
   showStats({ fps, frameRate, particles }) {

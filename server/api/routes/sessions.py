@@ -201,12 +201,12 @@ def _owned_live(conn: sa.Connection, user: sa.Row, hub, session_id: str) -> Live
     return hub.live(session_id)
 
 
-def _supervised_attempt(conn: sa.Connection, user: sa.Row, hub, session_id: str) -> sa.Row:
+def _supervised_attempt(conn: sa.Connection, user: sa.Row, hub,
+                        session_id: str) -> tuple[sa.Row, LiveSession]:
     """Pause, resume, end: the student, or a tutor of theirs, or an admin. Returns the
-    attempt's row (the session is live)."""
+    attempt's row and its live session."""
     row = visible_attempt(conn, user, session_id)
-    hub.live(session_id)
-    return row
+    return row, hub.live(session_id)
 
 
 def done_by(verb: str, user: sa.Row, student_id: int) -> str:
@@ -246,10 +246,10 @@ def _supervise_route(action: str):
 
     def handler(session_id: SessionIdPath, conn: SessionDep, user: CurrentUser,
                 hub: HubDep) -> CommandResult:
-        row = _supervised_attempt(conn, user, hub, session_id)
+        row, live = _supervised_attempt(conn, user, hub, session_id)
         conn.commit()
         if action in ("pause", "resume"):  # a student's pause must not take over a tutor's
-            check_not_held(hub.live(session_id), user)
+            check_not_held(live, user)
         return _command(hub, session_id, action, user_id=user.id,
                         reason=done_by(verb, user, row.student_id))
 

@@ -109,6 +109,23 @@ async function showAssigned(exercises, select) {
   if (next) select.value = next.exercise;
 }
 
+/** Ask the hub for the session's state until `handled(state)` is true, waiting each of
+ * `gaps` (ms) in turn between asks; gives up when they run out or the hub does not answer. */
+async function pollSession(sid, handled, gaps) {
+  for (const gap of gaps) {
+    const st = await call("session", { params: { session_id: sid } }).catch(() => null);
+    if (!st || handled(st)) return;
+    await new Promise((r) => setTimeout(r, gap));
+  }
+}
+
+/** Waits from `first` ms growing by half each time up to `most` ms, `totalMs` in all. */
+function* backoff(first, most, totalMs) {
+  for (let waited = 0, gap = first; waited < totalMs; waited += gap, gap = Math.min(gap * 1.5, most)) {
+    yield gap;
+  }
+}
+
 async function runSession(wire, sid, watching) {
   $("#live").hidden = false;
   let state = null, exercise = null;
@@ -163,17 +180,12 @@ async function runSession(wire, sid, watching) {
     for (const b of $("#actions").querySelectorAll("button")) b.disabled = true; // all over
     endedMessage = endedText(null, !watching);
     hud.warn("ended", endedMessage, endedLink);
-    // every 0.5 s, then less often (up to 5 s apart), for two minutes
-    for (let waited = 0, gap = 500; waited < 120_000; waited += gap, gap = Math.min(gap * 1.5, 5000)) {
-      const st = await call("session", { params: { session_id: sid } }).catch(() => null);
-      if (!st) return;
-      if (FINAL.has(st.attempt.status)) {
-        endedMessage = endedText(st.attempt, !watching);
-        hud.warn("ended", endedMessage, endedLink);
-        return;
-      }
-      await new Promise((r) => setTimeout(r, gap));
-    }
+    await pollSession(sid, (st) => {
+      if (!FINAL.has(st.attempt.status)) return false;
+      endedMessage = endedText(st.attempt, !watching);
+      hud.warn("ended", endedMessage, endedLink);
+      return true;
+    }, backoff(500, 5000, 120_000)); // every 0.5 s, then less often, for two minutes
   };
 
   // A refused stream (not yours, no such session, login gone) never comes back: the
@@ -198,17 +210,12 @@ async function runSession(wire, sid, watching) {
   let shownPaused = false; // what the pause button and the HUD say now
   // Who or what paused it comes from the hub (the frame has only the flag), which notes it
   // when the worker's reply or event arrives: the paused frame can come first.
-  const showPauseReason = async () => {
-    for (let tries = 0; tries < 10 && shownPaused; tries++) {
-      const st = await call("session", { params: { session_id: sid } }).catch(() => null);
-      if (!st?.live?.paused) return;
-      if (st.live.pause_reason) {
-        if (shownPaused) hud.warn("paused", pausedText(st.live.pause_reason, !watching));
-        return;
-      }
-      await new Promise((r) => setTimeout(r, 300));
-    }
-  };
+  const showPauseReason = () => pollSession(sid, (st) => {
+    if (!shownPaused || !st.live?.paused) return true; // resumed meanwhile
+    if (!st.live.pause_reason) return false;
+    hud.warn("paused", pausedText(st.live.pause_reason, !watching));
+    return true;
+  }, Array(10).fill(300));
 
   const stream = new FrameStream(wire, sid, {
     onStatic: (st) => {

@@ -44,6 +44,7 @@ class EndReason(enum.StrEnum):
     COMMAND = "command"  # an end request; the request's own reason says whose
     TIME_LIMIT = "time_limit"
     IDLE = "idle"  # paused without a pose past the idle limit
+    HELD_PAUSE = "held_pause"  # a requested pause neither lifted nor touched past its limit
     FORGOTTEN = "forgotten"  # the worker let go of it while it was live
     WORKER_STOPPED = "worker_stopped"
     REPLAY_END = "replay_end"
@@ -53,6 +54,7 @@ END_REASON_TEXT = {
     EndReason.COMMAND: "ended by request",
     EndReason.TIME_LIMIT: "the exercise's time ran out",
     EndReason.IDLE: "paused without input for too long",
+    EndReason.HELD_PAUSE: "paused for longer than the lab's pause limit without a resume",
     EndReason.FORGOTTEN: "its worker let go of it",
     EndReason.WORKER_STOPPED: "its worker stopped",
     EndReason.REPLAY_END: "the recording ended",

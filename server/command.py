@@ -95,7 +95,10 @@ def _worker_settings(settings, args: argparse.Namespace):
     from fillsim.server.worker import WorkerSettings
 
     return WorkerSettings(tick_hz=settings.tick_hz, max_sessions=args.max_sessions,
-                          substeps=args.substeps, scale=args.scale)
+                          substeps=args.substeps, scale=args.scale,
+                          idle_pause_after_s=settings.idle_pause_s,
+                          idle_end_after_s=settings.idle_end_s,
+                          held_pause_end_after_s=settings.held_pause_end_s)
 
 
 def _check_start(args: argparse.Namespace) -> None:

@@ -42,6 +42,9 @@ class Settings(BaseSettings):
     tick_hz: float = Field(default=1000.0, gt=0.0, le=10_000.0)
     idle_pause_s: float = Field(default=60.0, gt=0.0)
     idle_end_s: float = Field(default=300.0, gt=0.0)
+    # A pause a tutor, a student or a replay's viewer asked for ends this long after the
+    # request or the last pose (a forgotten pause gives its slot back).
+    held_pause_end_s: float = Field(default=1800.0, gt=0.0)
     rpc_timeout_s: float = Field(default=5.0, gt=0.0, le=60.0)
 
     web_dir: Path = _REPO_ROOT / "web"

@@ -157,10 +157,30 @@ def test_serve_refuses_a_bad_tick_rate_from_the_environment_in_one_line(tmp_path
 def test_worker_settings_refuse_values_the_worker_would_fail_on_later():
     from fillsim.server.worker.settings import WorkerSettings
 
-    for bad in ({"scale": -1.0}, {"tick_hz": 0.0}, {"substeps": 0}, {"max_sessions": 0}):
+    for bad in ({"scale": -1.0}, {"tick_hz": 0.0}, {"substeps": 0}, {"max_sessions": 0},
+                {"idle_pause_after_s": 0.0}, {"held_pause_end_after_s": -1.0},
+                {"idle_end_after_s": 10.0}):  # shorter than the 60 s idle pause
         with pytest.raises(ValueError, match=next(iter(bad))):
             WorkerSettings(**bad)
     assert WorkerSettings(tick_hz=500.0, scale=0.5).tick_hz == 500.0  # given: kept
+
+
+def test_the_servers_idle_and_pause_limits_reach_its_worker(monkeypatch):
+    """A lab admin's FILLSIM_IDLE_PAUSE_S, FILLSIM_IDLE_END_S and FILLSIM_HELD_PAUSE_END_S
+    are what `fillsim serve`'s worker pauses and ends sessions by."""
+    import argparse
+
+    from fillsim.server import command
+
+    monkeypatch.setenv("FILLSIM_IDLE_PAUSE_S", "20")
+    monkeypatch.setenv("FILLSIM_IDLE_END_S", "120")
+    monkeypatch.setenv("FILLSIM_HELD_PAUSE_END_S", "3600")
+    parser = argparse.ArgumentParser()
+    command.add_arguments(parser)
+    args = parser.parse_args([])
+    worker = command._worker_settings(command._settings(args), args)
+    assert (worker.idle_pause_after_s, worker.idle_end_after_s,
+            worker.held_pause_end_after_s) == (20.0, 120.0, 3600.0)
 
 
 # ------------------------------------------------------------------ bench

@@ -147,16 +147,19 @@ class Lifecycle:
 
     # ------------------------------------------------------------------ pause / resume
     def pause(self, s: LiveSession, reason: str = PauseReason.COMMAND) -> None:
-        if s.status is SessionStatus.PAUSED and reason != s.pause_reason:
-            # a request over the worker's own pause holds it: a pose no longer resumes it
-            s.pause_reason = reason
-            self.loop.event(s, "paused", {"reason": reason})
+        if s.status is SessionStatus.PAUSED:
+            s.paused_ns = time.monotonic_ns()  # asked again: the held pause's clock restarts
+            if reason != s.pause_reason:
+                # a request over the worker's own pause holds it: a pose no longer resumes it
+                s.pause_reason = reason
+                self.loop.event(s, "paused", {"reason": reason})
             return
         if s.status is not SessionStatus.RUNNING:
             return
         s.view.park()
         s.status = SessionStatus.PAUSED
         s.pause_reason = reason
+        s.paused_ns = time.monotonic_ns()
         self.loop.event(s, "paused", {"reason": reason})
         self.loop.publish_frame(s, time.perf_counter())
 

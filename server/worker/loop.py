@@ -393,11 +393,13 @@ class SimLoop:
         self._publish_frame_if_due(s, wall)
 
     def _ended_or_gone(self, s: LiveSession, now_ns: int) -> bool:
-        """Ends a session paused past the idle limit and forgets one ended long enough;
-        True when the session is not live (nothing more to do for it this round)."""
+        """Ends a session paused past its limit (LiveSession.paused_too_long) and forgets one
+        ended long enough; True when the session is not live (nothing more to do for it
+        this round)."""
         cfg = self.settings
-        if s.status is SessionStatus.PAUSED and s.pose_age_s(now_ns) > cfg.idle_end_after_s:
-            self.lifecycle.end(s, SessionStatus.IDLE_ENDED, reason=EndReason.IDLE)
+        if s.paused_too_long(now_ns, cfg.idle_end_after_s, cfg.held_pause_end_after_s):
+            reason = EndReason.HELD_PAUSE if s.pause_held else EndReason.IDLE
+            self.lifecycle.end(s, SessionStatus.IDLE_ENDED, reason=reason)
             return True
         if not s.live:
             if s.ended_at is not None and time.monotonic() - s.ended_at > cfg.ended_keep_s:

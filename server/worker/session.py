@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from fillsim.schemas.control import SessionStats, SessionStatus, StartSession
+from fillsim.schemas.control import PauseReason, SessionStats, SessionStatus, StartSession
 from fillsim.server.exercise.force_excursions import ExcursionCounter
 
 from .backend import AttemptLike, SceneBlueprint
@@ -95,6 +95,7 @@ class LiveSession:
         self.pub = publishers
         self.status = SessionStatus.RUNNING
         self.pause_reason: str | None = None  # a PauseReason, or the pause request's own words
+        self.paused_ns = 0  # monotonic ns of the last pause or pause request
         self.slot = PoseSlot()
         self.slot.last_ns = time.monotonic_ns()  # idle time counts from the start
         self.refusals = RefusalCounts()
@@ -139,6 +140,20 @@ class LiveSession:
 
     def pose_age_s(self, now_ns: int) -> float:
         return (now_ns - self.slot.last_ns) / 1e9
+
+    @property
+    def pause_held(self) -> bool:
+        """Paused at someone's request (or a replay's seek), not for the client's silence."""
+        return self.status is SessionStatus.PAUSED and self.pause_reason != PauseReason.IDLE
+
+    def paused_too_long(self, now_ns: int, idle_end_s: float, held_end_s: float) -> bool:
+        """An idle pause: no pose for idle_end_s. A held one: neither a pose nor a pause
+        request for held_end_s."""
+        if self.status is not SessionStatus.PAUSED:
+            return False
+        if not self.pause_held:
+            return self.pose_age_s(now_ns) > idle_end_s
+        return (now_ns - max(self.slot.last_ns, self.paused_ns)) / 1e9 > held_end_s
 
     def time_left(self) -> float:
         if self.replay is not None:

@@ -31,6 +31,10 @@ class WorkerSettings:
     disconnect_after_s: float = 0.5  # no pose for this long while running: disconnect event
     idle_pause_after_s: float = 60.0  # no pose for this long: the session is paused
     idle_end_after_s: float = 300.0  # no pose for this long: the session ends as idle_ended
+    # A pause someone asked for (a tutor's talk, a replay held to look at) is not idleness:
+    # it ends as idle_ended only this long after the request or the last pose, whichever
+    # came later, so a lab's forgotten pauses still give their slot back.
+    held_pause_end_after_s: float = 1800.0
     frame_hz: float = 60.0  # particle frames to the hub
     keyframe_every_s: float = 1.0
     telemetry_hz: float = 100.0  # samples per simulated second
@@ -53,6 +57,11 @@ class WorkerSettings:
             raise ValueError(f"substeps must be at least 1, got {self.substeps}")
         if self.max_sessions < 1:
             raise ValueError(f"max_sessions must be at least 1, got {self.max_sessions}")
+        for name in ("idle_pause_after_s", "idle_end_after_s", "held_pause_end_after_s"):
+            if not getattr(self, name) > 0.0:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name):g}")
+        if self.idle_end_after_s < self.idle_pause_after_s:
+            raise ValueError("idle_end_after_s must not be shorter than idle_pause_after_s")
         if self.scale is not None and not MIN_SCALE <= self.scale <= MAX_SCALE:
             raise ValueError(f"scale must be in [{MIN_SCALE:g}, {MAX_SCALE:g}], "
                              f"got {self.scale:g}")

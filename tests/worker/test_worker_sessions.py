@@ -197,6 +197,34 @@ def test_a_pose_resumes_an_idle_pause_but_not_a_requested_one(endpoint, hub_z, o
         z.close()
 
 
+def test_a_requested_pause_outlasts_the_idle_limit_until_its_own(endpoint, hub_z, open_driver):
+    """A tutor's pause with no poses coming (a browser-driven student) is not idleness: it
+    holds past idle_end_after_s and ends only held_pause_end_after_s after the last pause
+    request, as held_pause."""
+    from fillsim.server.worker import WorkerClient
+
+    worker, z = make_worker(endpoint, "w-held", idle_pause_after_s=0.3, idle_end_after_s=0.6,
+                            held_pause_end_after_s=2.5)
+    try:
+        client = WorkerClient(hub_z, worker.lab, worker.worker_id)
+        d = open_driver(client)
+        d.force_for(d.send()[0])
+        assert _cmd(client, d.sid, "pause", reason="paused by tutor 'kim'").ok
+        time.sleep(1.2)  # twice the idle end, no poses
+        assert _cmd(client, d.sid, "pause", reason="paused by tutor 'kim'").ok  # asked again
+        asked = time.monotonic()
+        time.sleep(1.2)
+        assert _stats(client, d.sid).status is SessionStatus.PAUSED
+        wait_for(lambda: _stats(client, d.sid).status is SessionStatus.IDLE_ENDED, timeout=5.0)
+        assert time.monotonic() - asked >= 2.5
+        wait_for(lambda: "ended" in d.ch.event_kinds())
+        ended = [e for e in d.ch.events if e.kind == "ended"][0]
+        assert ended.data["status"] == "idle_ended" and ended.data["reason"] == "held_pause"
+    finally:
+        worker.close()
+        z.close()
+
+
 def test_time_limit_ends_the_attempt_and_a_full_worker_refuses(endpoint, hub_z, open_driver):
     from fillsim.server.worker import WorkerClient, WorkerRpcError
     from fillsim.server.worker.exercise_backend import ExerciseLayerBackend

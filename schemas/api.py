@@ -189,6 +189,7 @@ class AttemptPublic(_Reply):
     ended_at: float | None
     end_reason: str
     scores: dict[str, Any] | None = None
+    feedback_count: int = 0  # tutors' feedback notes on it (progress reports)
 
 
 class LiveState(_Reply):
@@ -359,6 +360,27 @@ class AttemptSeries(_Reply):
     attempt: AttemptPublic
     samples: SeriesColumns
     events: list[EventPublic]
+
+
+# ---------------------------------------------------------------- feedback
+
+# A tutor's written feedback on an attempt: blanks around it dropped, never empty.
+FeedbackText = Annotated[str, StringConstraints(strip_whitespace=True, min_length=1,
+                                                max_length=4000)]
+
+
+class FeedbackCreate(_Request):
+    text: FeedbackText
+
+
+class FeedbackPublic(_Reply):
+    id: int
+    session_id: str
+    author_id: int | None  # None: the author's account is gone, the feedback stays
+    author: str  # the author's full name, else username; "" when gone
+    author_role: Role | None
+    text: str
+    created_at: float
 
 
 class StudentProgress(_Reply):

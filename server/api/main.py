@@ -23,6 +23,7 @@ from fillsim.server.api.routes import (
     auth,
     cohorts,
     exercises,
+    feedback,
     live,
     ops,
     replays,
@@ -45,7 +46,8 @@ def _operation_id(route: APIRoute) -> str:
 
 def api_router() -> APIRouter:
     router = APIRouter(prefix="/api")
-    for module in (auth, users, cohorts, exercises, sessions, replays, reports, ops, live):
+    for module in (auth, users, cohorts, exercises, sessions, feedback, replays, reports, ops,
+                   live):
         router.include_router(module.router)
     return router
 

@@ -162,3 +162,16 @@ events = sa.Table(
     sa.Column("wall_time", sa.Float, nullable=False),
     sa.Index("ix_events_attempt_t", "attempt_id", "t"),
 )
+
+# A tutor's written feedback on an attempt, read by its student in the progress report.
+# The author may leave the lab (SET NULL): the feedback stays with the attempt.
+feedback = sa.Table(
+    "feedback",
+    metadata,
+    sa.Column("id", sa.Integer, primary_key=True),
+    sa.Column("attempt_id", sa.ForeignKey("attempts.id", ondelete="CASCADE"), nullable=False),
+    sa.Column("author_id", sa.ForeignKey("users.id", ondelete="SET NULL"), nullable=True),
+    sa.Column("text", sa.Text, nullable=False),
+    sa.Column("created_at", sa.Float, nullable=False),
+    sa.Index("ix_feedback_attempt_created", "attempt_id", "created_at"),
+)

@@ -22,7 +22,7 @@ def test_upgrade_from_0002_keeps_users_and_attempts(tmp_path):
         conn.exec_driver_sql(
             "INSERT INTO attempts (session_id, student_id, exercise_id, worker_id, status, "
             f"started_at, end_reason) VALUES ('s-old', 1, {ex_id}, 'w', 'ended', 2.0, '')")
-    migrate(engine)
+    migrate(engine, "0003")
     assert current_revision(engine) == "0003"
     with engine.begin() as conn:
         sam = user_queries.by_username(conn, "sam")

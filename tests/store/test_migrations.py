@@ -14,14 +14,14 @@ from fillsim.server.store.engine import alembic_config, current_revision, make_e
 from fillsim.server.store.tables import metadata
 
 TABLES = {"users", "cohorts", "cohort_members", "exercises", "assignments", "attempts",
-          "scores", "score_values", "samples", "events"}
+          "scores", "score_values", "samples", "events", "feedback"}
 
 
 def test_upgrade_from_empty_then_again(tmp_path):
     engine = make_engine(tmp_path / "db.sqlite3")
     migrate(engine)
     migrate(engine)  # idempotent
-    assert current_revision(engine) == "0003"
+    assert current_revision(engine) == "0004"
     names = set(sa.inspect(engine).get_table_names())
     assert TABLES <= names and "alembic_version" in names
 

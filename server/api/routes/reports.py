@@ -33,6 +33,7 @@ from fillsim.server.api.deps import (
     exercise_or_404,
 )
 from fillsim.server.api.routes.sessions import attempt_public
+from fillsim.server.store import feedback as feedback_queries
 from fillsim.server.store import reports
 from fillsim.server.store import users as user_queries
 from fillsim.server.store.attempts import FINAL_STATUSES, band_of, numeric_scores
@@ -55,8 +56,9 @@ def _student(conn: sa.Connection, user: sa.Row, student_id: int) -> sa.Row:
 def student_progress(student_id: IdPath, conn: SessionDep, user: CurrentUser) -> StudentProgress:
     student = _student(conn, user, student_id)
     rows = reports.attempts_with_scores(conn, attempts.c.student_id == student.id)
-    return StudentProgress(student=UserPublic.model_validate(student),
-                           attempts=[attempt_public(r, r.scores) for r in rows])
+    notes = feedback_queries.counts(conn, [r.id for r in rows])
+    return StudentProgress(student=UserPublic.model_validate(student), attempts=[
+        attempt_public(r, r.scores, notes.get(r.id, 0)) for r in rows])
 
 
 def _csv(rows: list[list], filename: str) -> Response:

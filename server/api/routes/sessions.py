@@ -52,12 +52,14 @@ LIVE_ERRORS = {**ERRORS, 409: {"model": ErrorBody}, 503: {"model": ErrorBody}}
 SessionIdPath = Annotated[str, Path(pattern=r"^[A-Za-z0-9_-]{4,64}$")]
 
 
-def attempt_public(row: sa.Row, scores: dict | None = None) -> AttemptPublic:
+def attempt_public(row: sa.Row, scores: dict | None = None,
+                   feedback_count: int = 0) -> AttemptPublic:
     return AttemptPublic(
         attempt_id=row.id, session_id=row.session_id, student_id=row.student_id,
         student_username=row.student_username, exercise=row.exercise_name,
         worker_id=row.worker_id, status=row.status, started_at=row.started_at,
         ended_at=row.ended_at, end_reason=row.end_reason, scores=scores,
+        feedback_count=feedback_count,
     )
 
 

@@ -1,0 +1,50 @@
+"""Tutors' written feedback on an attempt: its tutors and admins write it, its student
+reads it beside the attempt's scores in the progress report."""
+
+from __future__ import annotations
+
+import sqlalchemy as sa
+from fastapi import APIRouter, HTTPException, status
+from fillsim.schemas.api import ErrorBody, FeedbackCreate, FeedbackPublic, Role
+from fillsim.server.api.deps import CurrentUser, IdPath, SessionDep, TutorUser
+from fillsim.server.api.routes.sessions import SessionIdPath, visible_attempt
+from fillsim.server.store import feedback as feedback_queries
+
+router = APIRouter(prefix="/sessions", tags=["feedback"])
+ERRORS = {401: {"model": ErrorBody}, 403: {"model": ErrorBody}, 404: {"model": ErrorBody}}
+
+
+def feedback_public(row: sa.Row, session_id: str) -> FeedbackPublic:
+    return FeedbackPublic(
+        id=row.id, session_id=session_id, author_id=row.author_id,
+        author=row.author_full_name or row.author_username or "",
+        author_role=row.author_role, text=row.text, created_at=row.created_at)
+
+
+@router.get("/{session_id}/feedback", response_model=list[FeedbackPublic], responses=ERRORS)
+def list_feedback(session_id: SessionIdPath, conn: SessionDep,
+                  user: CurrentUser) -> list[FeedbackPublic]:
+    attempt = visible_attempt(conn, user, session_id)
+    return [feedback_public(r, session_id) for r in feedback_queries.of_attempt(conn, attempt.id)]
+
+
+@router.post("/{session_id}/feedback", response_model=FeedbackPublic, status_code=201,
+             responses=ERRORS)
+def add_feedback(session_id: SessionIdPath, body: FeedbackCreate, conn: SessionDep,
+                 user: TutorUser) -> FeedbackPublic:
+    attempt = visible_attempt(conn, user, session_id)  # a tutor: one of their students
+    note = feedback_queries.add(conn, attempt.id, user.id, body.text)
+    return feedback_public(feedback_queries.by_id(conn, note), session_id)
+
+
+@router.delete("/{session_id}/feedback/{feedback_id}", status_code=204, responses=ERRORS)
+def delete_feedback(session_id: SessionIdPath, feedback_id: IdPath, conn: SessionDep,
+                    user: TutorUser) -> None:
+    attempt = visible_attempt(conn, user, session_id)
+    note = feedback_queries.by_id(conn, feedback_id)
+    if note is None or note.attempt_id != attempt.id:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, "no such feedback on this attempt")
+    if user.role != Role.ADMIN and note.author_id != user.id:
+        raise HTTPException(status.HTTP_403_FORBIDDEN,
+                            "only its author or an admin can delete feedback")
+    feedback_queries.delete(conn, feedback_id)

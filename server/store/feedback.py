@@ -1,0 +1,46 @@
+"""Queries on tutors' feedback on attempts: add, list (oldest first), count, delete."""
+
+from __future__ import annotations
+
+import time
+
+import sqlalchemy as sa
+from fillsim.server.store.tables import feedback, users
+
+
+def add(conn: sa.Connection, attempt_id: int, author_id: int, text: str) -> int:
+    result = conn.execute(feedback.insert().values(
+        attempt_id=attempt_id, author_id=author_id, text=text, created_at=time.time()))
+    return int(result.inserted_primary_key[0])
+
+
+def _select() -> sa.Select:
+    return sa.select(
+        feedback,
+        users.c.username.label("author_username"),
+        users.c.full_name.label("author_full_name"),
+        users.c.role.label("author_role"),
+    ).outerjoin(users, users.c.id == feedback.c.author_id)
+
+
+def of_attempt(conn: sa.Connection, attempt_id: int) -> list[sa.Row]:
+    return list(conn.execute(_select().where(feedback.c.attempt_id == attempt_id)
+                             .order_by(feedback.c.created_at, feedback.c.id)))
+
+
+def by_id(conn: sa.Connection, feedback_id: int) -> sa.Row | None:
+    return conn.execute(_select().where(feedback.c.id == feedback_id)).first()
+
+
+def counts(conn: sa.Connection, attempt_ids: list[int]) -> dict[int, int]:
+    """How many feedback notes each of these attempts has (absent: none)."""
+    if not attempt_ids:
+        return {}
+    rows = conn.execute(
+        sa.select(feedback.c.attempt_id, sa.func.count())
+        .where(feedback.c.attempt_id.in_(attempt_ids)).group_by(feedback.c.attempt_id))
+    return {int(a): int(n) for a, n in rows}
+
+
+def delete(conn: sa.Connection, feedback_id: int) -> None:
+    conn.execute(feedback.delete().where(feedback.c.id == feedback_id))

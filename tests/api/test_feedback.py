@@ -1,0 +1,106 @@
+"""A tutor's written feedback on an attempt: its tutors and admins write it, its student
+reads it in the progress report, nobody else sees it. Real hub over HTTP, a fake worker
+over zenoh, a real SQLite file."""
+
+from __future__ import annotations
+
+import pytest
+
+from .conftest import own_lab
+
+NOTE = "Good margins. Condense the second increment harder before you cure it."
+
+
+@pytest.fixture(scope="module")
+def lab(tmp_path_factory):
+    with own_lab(tmp_path_factory.mktemp("feedback"), "notelab", "w-note") as (hub, _):
+        yield hub
+
+
+def _finished_attempt(lab, student: str) -> str:
+    with lab.client(student) as c:
+        r = c.post("/api/sessions", json={"exercise": "box_practice"})
+        assert r.status_code == 201, r.text
+        sid = r.json()["session_id"]
+        assert c.post(f"/api/sessions/{sid}/end").status_code == 200
+    return sid
+
+
+@pytest.fixture(scope="module")
+def alices(lab):
+    return _finished_attempt(lab, "alice")
+
+
+def test_the_tutor_writes_and_the_student_reads_it_in_the_report(lab, alices):
+    with lab.client("tutor") as c:
+        r = c.post(f"/api/sessions/{alices}/feedback", json={"text": f"  {NOTE}\n"})
+        assert r.status_code == 201, r.text
+        note = r.json()
+    assert (note["text"], note["author"], note["author_role"], note["session_id"]) == (
+        NOTE, "tutor", "tutor", alices)
+    with lab.client("alice") as c:
+        assert c.get(f"/api/sessions/{alices}/feedback").json() == [note]
+        progress = c.get(f"/api/reports/students/{lab.ids['alice']}").json()
+        counts = {a["session_id"]: a["feedback_count"] for a in progress["attempts"]}
+        assert counts[alices] == 1
+        # the student reads it and cannot write or delete feedback
+        assert c.post(f"/api/sessions/{alices}/feedback",
+                      json={"text": "I did!"}).status_code == 403
+        assert c.delete(f"/api/sessions/{alices}/feedback/{note['id']}").status_code == 403
+    with lab.client("tutor") as c:
+        assert c.delete(f"/api/sessions/{alices}/feedback/{note['id']}").status_code == 204
+        assert c.get(f"/api/sessions/{alices}/feedback").json() == []
+
+
+def test_nobody_outside_the_students_tutors_sees_or_writes_it(lab, alices):
+    with lab.client("tutor") as c:
+        note = c.post(f"/api/sessions/{alices}/feedback", json={"text": NOTE}).json()
+    for other in ("bob", "tutor2", "carol"):  # a classmate, another cohort's tutor and student
+        with lab.client(other) as c:
+            assert c.get(f"/api/sessions/{alices}/feedback").status_code == 403, other
+            assert c.post(f"/api/sessions/{alices}/feedback",
+                          json={"text": "x"}).status_code == 403, other
+            assert c.delete(f"/api/sessions/{alices}/feedback/{note['id']}"
+                            ).status_code == 403, other
+    with lab.client() as anonymous:
+        assert anonymous.get(f"/api/sessions/{alices}/feedback").status_code == 401
+    with lab.client("alice") as c:
+        assert [n["id"] for n in c.get(f"/api/sessions/{alices}/feedback").json()] == [
+            note["id"]]
+
+
+def test_only_its_author_or_an_admin_deletes_it(lab, alices):
+    bobs = _finished_attempt(lab, "bob")
+    with lab.client("admin") as c:
+        admins = c.post(f"/api/sessions/{alices}/feedback", json={"text": "Seen. Well done."})
+        assert admins.status_code == 201 and admins.json()["author_role"] == "admin"
+    with lab.client("tutor") as c:
+        assert c.delete(f"/api/sessions/{alices}/feedback/{admins.json()['id']}"
+                        ).json()["detail"] == "only its author or an admin can delete feedback"
+        own = c.post(f"/api/sessions/{alices}/feedback", json={"text": NOTE}).json()
+        # a note is deleted through its own attempt only
+        assert c.delete(f"/api/sessions/{bobs}/feedback/{own['id']}").status_code == 404
+    with lab.client("admin") as c:
+        assert c.delete(f"/api/sessions/{alices}/feedback/{own['id']}").status_code == 204
+        assert c.delete(f"/api/sessions/{alices}/feedback/{own['id']}").status_code == 404
+        left = {n["id"] for n in c.get(f"/api/sessions/{alices}/feedback").json()}
+    assert admins.json()["id"] in left and own["id"] not in left
+
+
+@pytest.mark.parametrize("body", [
+    {"text": ""}, {"text": "   \n "}, {"text": "x" * 4001}, {"text": 42}, {},
+    {"text": NOTE, "author_id": 1},
+])
+def test_bad_feedback_is_refused_with_a_clear_error(lab, alices, body):
+    with lab.client("tutor") as c:
+        before = len(c.get(f"/api/sessions/{alices}/feedback").json())
+        r = c.post(f"/api/sessions/{alices}/feedback", json=body)
+        assert r.status_code == 422, r.text
+        assert r.json()["detail"], r.text
+        assert len(c.get(f"/api/sessions/{alices}/feedback").json()) == before
+
+
+def test_feedback_on_no_such_attempt_is_404(lab):
+    with lab.client("tutor") as c:
+        r = c.post("/api/sessions/no-such-session/feedback", json={"text": NOTE})
+        assert r.status_code == 404 and r.json()["detail"] == "no such session"

@@ -253,3 +253,38 @@ def test_finished_attempt_in_report(lab, browser, student_page, shots):
     assert page.evaluate("window.__fillsim.range") == {"low": low, "high": high,
                                                        "excessive": high}
     shots(page, "report", full_page=True)
+
+
+def test_tutor_feedback_reaches_the_students_report(lab, browser, student_page, shots):
+    """The tutor writes feedback under the finished attempt in the report; the student
+    reads it there as written (text, not HTML) and the attempts table counts it."""
+    with lab.client("student") as c:
+        sid = [a for a in c.get("/api/sessions").json()
+               if a["status"] not in ("running", "paused")][-1]["session_id"]
+    note = "Good margins.\nCondense the <b>second</b> increment harder."
+    page = new_page(browser, [])
+    login(page, lab.base_url, "tutor")
+    page.wait_for_url("**/tutor.html*")
+    page.goto(f"{lab.base_url}/report.html?student={lab.ids['student']}&session={sid}")
+    page.wait_for_selector("#feedback-form:not([hidden])", timeout=30_000)
+    page.click("#feedback-add")  # nothing written yet: said so, nothing saved
+    page.wait_for_function("document.querySelector('#feedback-status').textContent"
+                           " === 'Write the feedback first.'")
+    page.fill("#feedback-text", note)
+    page.click("#feedback-add")
+    page.wait_for_selector("#feedback-list li", timeout=30_000)
+    assert page.input_value("#feedback-text") == ""
+    assert page.text_content(f"#attempts tr[data-session='{sid}'] .feedback-count") == "1 note"
+    assert "tutor Dr Tutor" in page.text_content("#feedback-list li .hint")
+    page.close()
+
+    student = student_page
+    student.goto(f"{lab.base_url}/report.html?session={sid}")
+    student.wait_for_selector("#feedback-list li", timeout=30_000)
+    assert student.text_content("#feedback-list li .feedback-text") == note
+    assert student.locator("#feedback-list b").count() == 0  # shown as text
+    assert student.is_hidden("#feedback-form") and student.is_hidden("#no-feedback")
+    assert student.locator("#feedback-list button").count() == 0  # not theirs to delete
+    assert student.text_content(
+        f"#attempts tr[data-session='{sid}'] .feedback-count") == "1 note"
+    shots(student, "report-feedback", full_page=True)

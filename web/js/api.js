@@ -35,6 +35,9 @@ export const OPS = {
   scores: ["read_scores"],
   series: ["read_series"], // AttemptSeries of a session id
   seriesCsv: ["export_series_csv"],
+  feedback: ["list_feedback"], // FeedbackPublic[] of a session id, oldest first
+  addFeedback: ["add_feedback"],
+  deleteFeedback: ["delete_feedback"],
   studentProgress: ["student_progress"],
   studentCsv: ["export_student_csv"],
   cohortReport: ["cohort_report"],

@@ -1,7 +1,8 @@
 // report.js: the progress report page: one student's attempts (table, score trends with
-// bands, force over time and 3D replay of a chosen attempt with an optional ghost), the
-// cohort view for tutors (who needs attention by pass/repair/fail band, distributions of
-// the graded scores), CSV and print. A report the user may not see says so plainly.
+// bands, force over time and 3D replay of a chosen attempt with an optional ghost, and
+// tutors' written feedback on it), the cohort view for tutors (who needs attention by
+// pass/repair/fail band, distributions of the graded scores), CSV and print. A report
+// the user may not see says so plainly.
 
 import { requireLogin } from "./auth.js";
 import { call, resolve } from "./api.js";
@@ -14,6 +15,7 @@ import { forceRange } from "./clinical.js";
 import { hasWebGL2, requireWebGL } from "./webgl.js";
 import { $, initTopbar, fmtDate } from "./page.js";
 import { FINAL } from "./attempts.js";
+import { FeedbackPanel, countText } from "./feedback.js";
 
 // events drawn on the force plot (excessive force shows in the plot's red band already)
 const MARKED_EVENTS = new Set(["dispense", "cure", "reset", "paused", "resumed", "disconnect"]);
@@ -96,7 +98,7 @@ function renderAttemptTable(attempts) {
   const head = $("#attempts thead");
   head.innerHTML = "";
   const hr = head.insertRow();
-  for (const h of ["Date", "Exercise", "Status", "Overall", ...names]) {
+  for (const h of ["Date", "Exercise", "Status", "Overall", ...names, "Feedback"]) {
     const th = document.createElement("th");
     th.textContent = h;
     hr.appendChild(th);
@@ -124,6 +126,9 @@ function renderAttemptTable(attempts) {
       td.textContent = it ? formatItem(it) : "–";
       td.className = `num ${bandClass(it?.band)}`;
     }
+    const fb = tr.insertCell();
+    fb.className = "feedback-count";
+    fb.textContent = countText(a.feedback_count);
     tr.addEventListener("click", () => selectAttempt(a));
   }
 }
@@ -204,6 +209,8 @@ async function selectAttempt(a) {
   const range = state.range = forceRange(exercise, started?.data);
   state.current = series;
   drawForce(series, null, range);
+  state.feedback ??= new FeedbackPanel($("#feedback-box"), auth, noteCount);
+  state.feedback.show(a.session_id).catch((err) => { $("#feedback-status").textContent = err.message; });
   $("#export-series").disabled = false;
   $("#export-series").onclick = () => exportSeries(a);
   if (!state.replay) {
@@ -215,6 +222,14 @@ async function selectAttempt(a) {
   state.replay.load(series);
   const g = $("#rp-ghost").value;
   state.replay.setGhost(g && g !== a.session_id ? await seriesOf(g) : null);
+}
+
+/** A note came or went: the attempt's count in the table follows. */
+function noteCount(sessionId, n) {
+  const a = state.attempts.find((x) => x.session_id === sessionId);
+  if (a) a.feedback_count = n;
+  const cell = document.querySelector(`#attempts tbody tr[data-session="${CSS.escape(sessionId)}"] .feedback-count`);
+  if (cell) cell.textContent = countText(n);
 }
 
 function drawForce(series, ghost, range) {

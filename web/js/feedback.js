@@ -1,0 +1,101 @@
+// feedback.js: tutors' written feedback on an attempt, in the progress report: the notes
+// (who wrote them, when, what), and for tutors and admins a box to add one and a button
+// to delete their own (an admin: any). Text is shown as text, never as HTML.
+
+import { call } from "./api.js";
+import { $, fmtDate, sidParams } from "./page.js";
+
+export const MAX_FEEDBACK = 4000; // FeedbackText in schemas/api.py
+
+export const canWrite = (role) => role === "tutor" || role === "admin";
+
+export const canDelete = (note, auth) => auth.role === "admin" || note.author_id === auth.userId;
+
+/** "tutor Kim Lee, 20/12/2026 14:05"; an author whose account is gone stays anonymous. */
+export function authorLine(note, date = fmtDate) {
+  const who = note.author_id === null ? "a former member of the lab"
+    : `${note.author_role ?? ""} ${note.author}`.trim();
+  return `${who}, ${date(note.created_at)}`;
+}
+
+/** The attempts table's cell: how many notes an attempt has. */
+export const countText = (n) => (n > 0 ? `${n} note${n === 1 ? "" : "s"}` : "–");
+
+export class FeedbackPanel {
+  /** root: the #feedback-box section; onCount(sessionId, n) after a note comes or goes. */
+  constructor(root, auth, onCount = () => {}) {
+    this.root = root;
+    this.auth = auth;
+    this.onCount = onCount;
+    this.sessionId = null;
+    this.form = $("#feedback-form", root);
+    this.text = $("#feedback-text", root);
+    this.status = $("#feedback-status", root);
+    this.form.hidden = !canWrite(auth.role);
+    this.text.maxLength = MAX_FEEDBACK;
+    this.form.addEventListener("submit", (ev) => { ev.preventDefault(); this.add(); });
+  }
+
+  async show(sessionId) {
+    this.sessionId = sessionId;
+    this.status.textContent = "";
+    this.render(await call("feedback", { params: sidParams(sessionId) }));
+  }
+
+  render(notes) {
+    this.notes = notes;
+    const list = $("#feedback-list", this.root);
+    list.replaceChildren(...notes.map((n) => this.item(n)));
+    $("#no-feedback", this.root).hidden = notes.length > 0;
+    this.onCount(this.sessionId, notes.length);
+  }
+
+  item(note) {
+    const li = document.createElement("li");
+    li.dataset.id = String(note.id);
+    const head = document.createElement("p");
+    head.className = "hint";
+    head.textContent = authorLine(note);
+    const body = document.createElement("p");
+    body.className = "feedback-text";
+    body.textContent = note.text;
+    li.append(head, body);
+    if (canDelete(note, this.auth)) {
+      const del = document.createElement("button");
+      del.className = "link danger no-print";
+      del.textContent = "Delete";
+      del.addEventListener("click", () => this.remove(note));
+      head.append(" ", del);
+    }
+    return li;
+  }
+
+  async add() {
+    const text = this.text.value.trim();
+    if (!text) { this.status.textContent = "Write the feedback first."; return; }
+    const sid = this.sessionId;
+    this.status.textContent = "Saving…";
+    try {
+      const note = await call("addFeedback", { params: sidParams(sid), body: { text } });
+      if (sid !== this.sessionId) return; // another attempt was picked meanwhile
+      this.text.value = "";
+      this.render([...this.notes, note]);
+      this.status.textContent = "Feedback saved: the student sees it in their report.";
+    } catch (err) {
+      this.status.textContent = `Not saved: ${err.message}`; // the text stays in the box
+    }
+  }
+
+  async remove(note) {
+    if (!window.confirm("Delete this feedback? The student will no longer see it.")) return;
+    const sid = this.sessionId;
+    try {
+      await call("deleteFeedback", { params: { ...sidParams(sid), feedback_id: note.id } });
+      if (sid !== this.sessionId) return;
+      this.render(this.notes.filter((n) => n.id !== note.id));
+      this.status.textContent = "Feedback deleted.";
+    } catch (err) {
+      this.status.textContent = `Not deleted: ${err.message}`;
+    }
+  }
+}

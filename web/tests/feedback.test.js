@@ -1,0 +1,32 @@
+// How the report words a tutor's feedback note and who may delete it (web/js/feedback.js).
+import { test } from "node:test";
+import assert from "node:assert/strict";
+
+const { authorLine, canDelete, canWrite, countText } = await import("../js/feedback.js");
+
+const note = { id: 7, author_id: 3, author: "Kim Lee", author_role: "tutor", created_at: 1.8e9, text: "x" };
+const day = () => "15/01/2027 08:00";
+
+test("a note names its author's role and name, and when", () => {
+  assert.equal(authorLine(note, day), "tutor Kim Lee, 15/01/2027 08:00");
+});
+
+test("a note whose author's account is gone stays, anonymous", () => {
+  assert.equal(authorLine({ ...note, author_id: null, author: "", author_role: null }, day),
+    "a former member of the lab, 15/01/2027 08:00");
+});
+
+test("its author and any admin may delete a note; nobody else", () => {
+  assert.equal(canDelete(note, { role: "tutor", userId: 3 }), true);
+  assert.equal(canDelete(note, { role: "tutor", userId: 4 }), false);
+  assert.equal(canDelete(note, { role: "admin", userId: 1 }), true);
+  assert.equal(canDelete(note, { role: "student", userId: 9 }), false);
+});
+
+test("tutors and admins write feedback, students read it", () => {
+  assert.deepEqual(["student", "tutor", "admin"].map(canWrite), [false, true, true]);
+});
+
+test("the attempts table counts an attempt's notes", () => {
+  assert.deepEqual([0, 1, 3, undefined].map(countText), ["–", "1 note", "3 notes", "–"]);
+});

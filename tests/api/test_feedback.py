@@ -43,6 +43,11 @@ def test_the_tutor_writes_and_the_student_reads_it_in_the_report(lab, alices):
         progress = c.get(f"/api/reports/students/{lab.ids['alice']}").json()
         counts = {a["session_id"]: a["feedback_count"] for a in progress["attempts"]}
         assert counts[alices] == 1
+        # every view of the attempt counts it alike
+        listed = {a["session_id"]: a["feedback_count"] for a in c.get("/api/sessions").json()}
+        assert listed[alices] == 1
+        assert c.get(f"/api/sessions/{alices}").json()["attempt"]["feedback_count"] == 1
+        assert c.get(f"/api/sessions/{alices}/series").json()["attempt"]["feedback_count"] == 1
         # the student reads it and cannot write or delete feedback
         assert c.post(f"/api/sessions/{alices}/feedback",
                       json={"text": "I did!"}).status_code == 403

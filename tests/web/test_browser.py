@@ -276,6 +276,10 @@ def test_tutor_feedback_reaches_the_students_report(lab, browser, student_page, 
     assert page.input_value("#feedback-text") == ""
     assert page.text_content(f"#attempts tr[data-session='{sid}'] .feedback-count") == "1 note"
     assert "tutor Dr Tutor" in page.text_content("#feedback-list li .hint")
+    # the dashboard's finished attempts count it too
+    page.goto(f"{lab.base_url}/tutor.html")
+    page.wait_for_selector(f"#finished tr[data-session='{sid}']", timeout=30_000)
+    assert "1 note" in page.text_content(f"#finished tr[data-session='{sid}']")
     page.close()
 
     student = student_page

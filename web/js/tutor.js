@@ -2,7 +2,7 @@
 // session (live thumbnail, student, exercise, elapsed time, fill/voids/force so far,
 // connection health), opens a session full size on click, assigns exercises to cohorts,
 // starts attempts for students, manages a cohort's students (roster.js) and lists
-// finished attempts with links to their reports.
+// finished attempts with links to their reports (and how many feedback notes each has).
 
 import { requireLogin } from "./auth.js";
 import { call } from "./api.js";
@@ -14,6 +14,7 @@ import { overallBand, bandClass } from "./scores.js";
 import { $, initTopbar, fmtDate, fmtDay } from "./page.js";
 import { initRoster } from "./roster.js";
 import { FINAL, liveStatus } from "./attempts.js";
+import { countText } from "./feedback.js";
 
 const POLL_MS = 2000;
 
@@ -213,7 +214,7 @@ async function refreshFinished() {
   const body = $("#finished tbody");
   const done = all.filter((a) => FINAL.has(a.status));
   $("#no-finished").hidden = done.length > 0;
-  const key = done.map((a) => `${a.session_id}:${a.status}:${a.scores ? 1 : 0}`).join(",");
+  const key = done.map((a) => `${a.session_id}:${a.status}:${a.scores ? 1 : 0}:${a.feedback_count}`).join(",");
   if (body.dataset.key === key) return;
   body.dataset.key = key;
   body.innerHTML = "";
@@ -223,7 +224,8 @@ async function refreshFinished() {
     tr.dataset.session = a.session_id;
     const band = overallBand(a.scores);
     const cells = [a.student_username, a.exercise, a.status, fmtDate(a.ended_at),
-      a.ended_at ? formatTime(a.ended_at - a.started_at) : "–", band ?? (a.scores ? "scored" : "–")];
+      a.ended_at ? formatTime(a.ended_at - a.started_at) : "–", band ?? (a.scores ? "scored" : "–"),
+      countText(a.feedback_count)];
     cells.forEach((v, i) => {
       const td = tr.insertCell();
       td.textContent = v;

@@ -41,6 +41,7 @@ from fillsim.server.api.deps import (
 from fillsim.server.hub import LiveSession, StudentBusy
 from fillsim.server.settings import Settings
 from fillsim.server.store import attempts as attempt_queries
+from fillsim.server.store import feedback as feedback_queries
 from fillsim.server.store import reports
 from fillsim.server.store import users as user_queries
 from fillsim.server.store.attempts import LIVE_STATUSES
@@ -61,6 +62,10 @@ def attempt_public(row: sa.Row, scores: dict | None = None,
         ended_at=row.ended_at, end_reason=row.end_reason, scores=scores,
         feedback_count=feedback_count,
     )
+
+
+def _feedback_count(conn: sa.Connection, row: sa.Row) -> int:
+    return feedback_queries.counts(conn, [row.id]).get(row.id, 0)
 
 
 def visible_attempt(conn: sa.Connection, user: sa.Row, session_id: str) -> sa.Row:
@@ -155,11 +160,12 @@ def list_sessions(
         where.append(attempts.c.student_id == student_id)
     if live:
         where.append(attempts.c.status.in_(LIVE_STATUSES))
-    rows = conn.execute(
+    rows = list(conn.execute(
         attempt_queries.select_with_names().where(*where)
         .order_by(attempts.c.started_at.desc()).limit(limit)
-    )
-    return [attempt_public(r) for r in rows]
+    ))
+    notes = feedback_queries.counts(conn, [r.id for r in rows])
+    return [attempt_public(r, feedback_count=notes.get(r.id, 0)) for r in rows]
 
 
 def _live_state(hub, session_id: str) -> LiveState | None:
@@ -185,7 +191,8 @@ def read_session(session_id: SessionIdPath, conn: SessionDep, user: CurrentUser,
                  hub: HubDep) -> SessionState:
     row = visible_attempt(conn, user, session_id)
     score_row = attempt_queries.scores_of(conn, row.id)
-    state = SessionState(attempt=attempt_public(row, score_row.data if score_row else None),
+    state = SessionState(attempt=attempt_public(row, score_row.data if score_row else None,
+                                                _feedback_count(conn, row)),
                          live=_live_state(hub, session_id))
     live = hub.registry.get(session_id)
     if live is not None:
@@ -341,7 +348,8 @@ def read_series(session_id: SessionIdPath, conn: SessionDep, user: CurrentUser) 
     row = visible_attempt(conn, user, session_id)
     score = attempt_queries.scores_of(conn, row.id)
     events = [EventPublic(**e._mapping) for e in reports.events_of(conn, row.id)]
-    return AttemptSeries(attempt=attempt_public(row, score.data if score else None),
+    return AttemptSeries(attempt=attempt_public(row, score.data if score else None,
+                                                _feedback_count(conn, row)),
                          samples=_series(conn, row), events=events)
 
 

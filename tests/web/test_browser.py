@@ -292,3 +292,8 @@ def test_tutor_feedback_reaches_the_students_report(lab, browser, student_page, 
     assert student.text_content(
         f"#attempts tr[data-session='{sid}'] .feedback-count") == "1 note"
     shots(student, "report-feedback", full_page=True)
+    # the start page tells the student where feedback waits
+    student.goto(f"{lab.base_url}/student.html")
+    student.wait_for_selector("#feedback-notice:not([hidden])", timeout=30_000)
+    assert student.get_attribute("#feedback-attempts a", "href") == f"/report.html?session={sid}"
+    assert student.text_content("#feedback-attempts a").endswith("box_practice: 1 note")

@@ -1,6 +1,7 @@
 // feedback.js: tutors' written feedback on an attempt, in the progress report: the notes
 // (who wrote them, when, what), and for tutors and admins a box to add one and a button
-// to delete their own (an admin: any). Text is shown as text, never as HTML.
+// to delete their own (an admin: any); the student's picker links the attempts that have
+// some. Text is shown as text, never as HTML.
 
 import { call } from "./api.js";
 import { $, fmtDate, sidParams } from "./page.js";
@@ -20,6 +21,13 @@ export function authorLine(note, date = fmtDate) {
 
 /** The attempts table's cell: how many notes an attempt has. */
 export const countText = (n) => (n > 0 ? `${n} note${n === 1 ? "" : "s"}` : "–");
+
+/** The student's attempts their tutors wrote feedback on, latest first (the picker's
+ *  notice links the first few to the report). */
+export function attemptsWithFeedback(attempts, n = 3) {
+  return attempts.filter((a) => a.feedback_count > 0)
+    .sort((a, b) => b.started_at - a.started_at).slice(0, n);
+}
 
 export class FeedbackPanel {
   /** root: the #feedback-box section; onCount(sessionId, n) after a note comes or goes. */

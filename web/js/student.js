@@ -19,6 +19,7 @@ import { defaultLightPose } from "./light_pose.js";
 import { COLOR_BY_CURE, COLOR_BY_INCREMENT } from "./paste_material.js";
 import { $, initTopbar, showError, sidParams, fmtDate, fmtDay } from "./page.js";
 import { assignedExercises, assignedLine } from "./assigned.js";
+import { attemptsWithFeedback, countText } from "./feedback.js";
 
 const LIVE_STATUSES = new Set(["running", "paused"]);
 const CURE_SHOW_S = 3;
@@ -91,6 +92,7 @@ async function showAssigned(exercises, select) {
       call("assignments"), call("sessions", { query: { limit: 500 } })]);
     const own = (attempts ?? []).filter((a) => a.student_id === auth.userId);
     rows = assignedExercises(assignments ?? [], own, exercises, Date.now() / 1000);
+    showFeedbackNotice(own);
   } catch (err) {
     console.warn("FillSim: no assignments", err);
   }
@@ -107,6 +109,21 @@ async function showAssigned(exercises, select) {
   }
   const next = rows.find((r) => !r.done);
   if (next) select.value = next.exercise;
+}
+
+// The attempts the student's tutors wrote feedback on, each a link to it in the report.
+function showFeedbackNotice(own) {
+  const rows = attemptsWithFeedback(own);
+  const list = $("#feedback-attempts");
+  list.replaceChildren(...rows.map((a) => {
+    const li = document.createElement("li");
+    const link = document.createElement("a");
+    link.href = `/report.html?session=${encodeURIComponent(a.session_id)}`;
+    link.textContent = `${fmtDate(a.started_at)} ${a.exercise}: ${countText(a.feedback_count)}`;
+    li.appendChild(link);
+    return li;
+  }));
+  $("#feedback-notice").hidden = rows.length === 0;
 }
 
 /** Ask the hub for the session's state until `handled(state)` is true, waiting each of

@@ -2,7 +2,7 @@
 import { test } from "node:test";
 import assert from "node:assert/strict";
 
-const { authorLine, canDelete, canWrite, countText } = await import("../js/feedback.js");
+const { attemptsWithFeedback, authorLine, canDelete, canWrite, countText } = await import("../js/feedback.js");
 
 const note = { id: 7, author_id: 3, author: "Kim Lee", author_role: "tutor", created_at: 1.8e9, text: "x" };
 const day = () => "15/01/2027 08:00";
@@ -29,4 +29,16 @@ test("tutors and admins write feedback, students read it", () => {
 
 test("the attempts table counts an attempt's notes", () => {
   assert.deepEqual([0, 1, 3, undefined].map(countText), ["–", "1 note", "3 notes", "–"]);
+});
+
+test("the picker links the latest attempts with feedback, and only those", () => {
+  const attempts = [
+    { session_id: "a", started_at: 10, feedback_count: 1 },
+    { session_id: "b", started_at: 30, feedback_count: 0 },
+    { session_id: "c", started_at: 20, feedback_count: 2 },
+    { session_id: "d", started_at: 5, feedback_count: 1 },
+    { session_id: "e", started_at: 40, feedback_count: 1 },
+  ];
+  assert.deepEqual(attemptsWithFeedback(attempts).map((a) => a.session_id), ["e", "c", "a"]);
+  assert.deepEqual(attemptsWithFeedback([{ session_id: "x", started_at: 1, feedback_count: 0 }]), []);
 });

@@ -1,4 +1,5 @@
-"""Queries on tutors' feedback on attempts: add, list (oldest first), count, delete."""
+"""Queries on tutors' feedback on attempts: add, list (oldest first), count, texts for
+exports, delete."""
 
 from __future__ import annotations
 
@@ -26,6 +27,18 @@ def _select() -> sa.Select:
 def of_attempt(conn: sa.Connection, attempt_id: int) -> list[sa.Row]:
     return list(conn.execute(_select().where(feedback.c.attempt_id == attempt_id)
                              .order_by(feedback.c.created_at, feedback.c.id)))
+
+
+def texts(conn: sa.Connection, attempt_ids: list[int]) -> dict[int, list[str]]:
+    """Each attempt's notes as "author: text", oldest first (for CSV exports)."""
+    out: dict[int, list[str]] = {}
+    if not attempt_ids:
+        return out
+    for r in conn.execute(_select().where(feedback.c.attempt_id.in_(attempt_ids))
+                          .order_by(feedback.c.created_at, feedback.c.id)):
+        author = r.author_full_name or r.author_username or "a former member of the lab"
+        out.setdefault(r.attempt_id, []).append(f"{author}: {r.text}")
+    return out
 
 
 def by_id(conn: sa.Connection, feedback_id: int) -> sa.Row | None:

@@ -4,6 +4,9 @@ over zenoh, a real SQLite file."""
 
 from __future__ import annotations
 
+import csv
+import io
+
 import pytest
 
 from .conftest import own_lab
@@ -53,6 +56,10 @@ def test_the_tutor_writes_and_the_student_reads_it_in_the_report(lab, alices):
                       json={"text": "I did!"}).status_code == 403
         assert c.delete(f"/api/sessions/{alices}/feedback/{note['id']}").status_code == 403
     with lab.client("tutor") as c:
+        # the tutor's CSV of the student's attempts keeps it (the cell as written)
+        r = c.get(f"/api/reports/students/{lab.ids['alice']}/csv")
+        table = list(csv.DictReader(io.StringIO(r.text)))
+        assert {row["session_id"]: row["feedback"] for row in table}[alices] == f"tutor: {NOTE}"
         assert c.delete(f"/api/sessions/{alices}/feedback/{note['id']}").status_code == 204
         assert c.get(f"/api/sessions/{alices}/feedback").json() == []
 

@@ -68,16 +68,17 @@ def _csv(rows: list[list], filename: str) -> Response:
                     headers={"Content-Disposition": f'attachment; filename="{filename}"'})
 
 
-def _attempt_table(rows: list[sa.Row]) -> list[list]:
+def _attempt_table(conn: sa.Connection, rows: list[sa.Row]) -> list[list]:
     names = sorted({k for r in rows for k in reports_numeric(r.scores)})
+    notes = feedback_queries.texts(conn, [r.id for r in rows])
     table = [["session_id", "student", "exercise", "status", "end_reason", "started_at",
-              "ended_at", "band", *names]]
+              "ended_at", "band", "feedback", *names]]
     for r in rows:
         values = reports_numeric(r.scores)
         band = band_of(r.scores) if r.scores else None
         table.append([r.session_id, r.student_username, r.exercise_name, r.status,
                       r.end_reason, r.started_at, r.ended_at or "", band or "",
-                      *(values.get(n, "") for n in names)])
+                      "\n".join(notes.get(r.id, [])), *(values.get(n, "") for n in names)])
     return table
 
 
@@ -89,7 +90,7 @@ def reports_numeric(data: dict | None) -> dict[str, float]:
 def export_student_csv(student_id: IdPath, conn: SessionDep, user: CurrentUser) -> Response:
     student = _student(conn, user, student_id)
     rows = reports.attempts_with_scores(conn, attempts.c.student_id == student.id)
-    return _csv(_attempt_table(rows), f"progress-{student.username}.csv")
+    return _csv(_attempt_table(conn, rows), f"progress-{student.username}.csv")
 
 
 def _managed_cohort(conn: sa.Connection, user: sa.Row, cohort_id: int) -> sa.Row:
@@ -167,4 +168,4 @@ def export_cohort_csv(cohort_id: IdPath, conn: SessionDep, user: TutorUser,
     rows = reports.attempts_with_scores(conn, reports.cohort_attempts(cohort_id, exercise_id),
                                         limit=100_000)
     suffix = f"-{exercise}" if exercise else ""
-    return _csv(_attempt_table(rows), f"cohort-{cohort.id}{suffix}.csv")
+    return _csv(_attempt_table(conn, rows), f"cohort-{cohort.id}{suffix}.csv")

@@ -98,9 +98,14 @@ class UserPublic(_Reply):
 # ---------------------------------------------------------------- cohorts
 
 
-# A cohort's name as shown in every picker: surrounding blanks dropped, never empty.
-CohortName = Annotated[str, StringConstraints(strip_whitespace=True, min_length=1,
-                                              max_length=100)]
+def trimmed_text(max_length: int) -> Any:
+    """A text people type: surrounding blanks dropped, never empty, at most max_length."""
+    return Annotated[str, StringConstraints(strip_whitespace=True, min_length=1,
+                                            max_length=max_length)]
+
+
+# A cohort's name as shown in every picker.
+CohortName = trimmed_text(100)
 
 
 class CohortCreate(_Request):
@@ -364,9 +369,8 @@ class AttemptSeries(_Reply):
 
 # ---------------------------------------------------------------- feedback
 
-# A tutor's written feedback on an attempt: blanks around it dropped, never empty.
-FeedbackText = Annotated[str, StringConstraints(strip_whitespace=True, min_length=1,
-                                                max_length=4000)]
+# A tutor's written feedback on an attempt.
+FeedbackText = trimmed_text(4000)
 
 
 class FeedbackCreate(_Request):

@@ -377,6 +377,10 @@ class FeedbackCreate(_Request):
     text: FeedbackText
 
 
+class FeedbackUpdate(_Request):
+    text: FeedbackText
+
+
 class FeedbackPublic(_Reply):
     id: int
     session_id: str
@@ -385,6 +389,7 @@ class FeedbackPublic(_Reply):
     author_role: Role | None
     text: str
     created_at: float
+    edited_at: float | None = None  # its author's last correction
 
 
 class StudentProgress(_Reply):

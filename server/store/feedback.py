@@ -1,5 +1,5 @@
 """Queries on tutors' feedback on attempts: add, list (oldest first), count, texts for
-exports, delete."""
+exports, edit, delete."""
 
 from __future__ import annotations
 
@@ -53,6 +53,11 @@ def counts(conn: sa.Connection, attempt_ids: list[int]) -> dict[int, int]:
         sa.select(feedback.c.attempt_id, sa.func.count())
         .where(feedback.c.attempt_id.in_(attempt_ids)).group_by(feedback.c.attempt_id))
     return {int(a): int(n) for a, n in rows}
+
+
+def edit(conn: sa.Connection, feedback_id: int, text: str) -> None:
+    conn.execute(feedback.update().where(feedback.c.id == feedback_id)
+                 .values(text=text, edited_at=time.time()))
 
 
 def delete(conn: sa.Connection, feedback_id: int) -> None:

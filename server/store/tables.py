@@ -173,5 +173,6 @@ feedback = sa.Table(
     sa.Column("author_id", sa.ForeignKey("users.id", ondelete="SET NULL"), nullable=True),
     sa.Column("text", sa.Text, nullable=False),
     sa.Column("created_at", sa.Float, nullable=False),
+    sa.Column("edited_at", sa.Float, nullable=True),  # its author's last correction
     sa.Index("ix_feedback_attempt_created", "attempt_id", "created_at"),
 )

@@ -99,6 +99,28 @@ def test_only_its_author_or_an_admin_deletes_it(lab, alices):
     assert admins.json()["id"] in left and own["id"] not in left
 
 
+def test_its_author_corrects_it_and_nobody_else(lab, alices):
+    with lab.client("tutor") as c:
+        note = c.post(f"/api/sessions/{alices}/feedback", json={"text": "Good margns."}).json()
+        assert note["edited_at"] is None
+        r = c.patch(f"/api/sessions/{alices}/feedback/{note['id']}",
+                    json={"text": " Good margins. "})
+        assert r.status_code == 200, r.text
+        fixed = r.json()
+        assert fixed["text"] == "Good margins." and fixed["edited_at"] >= note["created_at"]
+        assert (fixed["id"], fixed["created_at"], fixed["author"]) == (
+            note["id"], note["created_at"], note["author"])
+        assert c.patch(f"/api/sessions/{alices}/feedback/{note['id']}",
+                       json={"text": "  "}).status_code == 422
+    for other in ("admin", "alice"):  # the words stay the author's (an admin deletes)
+        with lab.client(other) as c:
+            assert c.patch(f"/api/sessions/{alices}/feedback/{note['id']}",
+                           json={"text": "Rewritten."}).status_code == 403, other
+    with lab.client("alice") as c:
+        seen = {n["id"]: n["text"] for n in c.get(f"/api/sessions/{alices}/feedback").json()}
+    assert seen[note["id"]] == "Good margins."
+
+
 @pytest.mark.parametrize("body", [
     {"text": ""}, {"text": "   \n "}, {"text": "x" * 4001}, {"text": 42}, {},
     {"text": NOTE, "author_id": 1},

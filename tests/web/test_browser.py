@@ -270,10 +270,21 @@ def test_tutor_feedback_reaches_the_students_report(lab, browser, student_page, 
     page.click("#feedback-add")  # nothing written yet: said so, nothing saved
     page.wait_for_function("document.querySelector('#feedback-status').textContent"
                            " === 'Write the feedback first.'")
-    page.fill("#feedback-text", note)
+    page.fill("#feedback-text", note.replace("margins", "margns"))
     page.click("#feedback-add")
     page.wait_for_selector("#feedback-list li", timeout=30_000)
     assert page.input_value("#feedback-text") == ""
+    # a typo: its author corrects it in the same box
+    page.click("#feedback-list li button:text('Edit')")
+    assert page.input_value("#feedback-text") == note.replace("margins", "margns")
+    assert page.text_content("#feedback-add") == "Save changes"
+    page.fill("#feedback-text", note)
+    page.click("#feedback-add")
+    page.wait_for_function("document.querySelector('#feedback-list li .hint')"
+                           ".textContent.includes('(edited)')", timeout=30_000)
+    assert page.text_content("#feedback-list li .feedback-text") == note
+    assert page.text_content("#feedback-add") == "Add feedback" and page.is_hidden(
+        "#feedback-cancel")
     assert page.text_content(f"#attempts tr[data-session='{sid}'] .feedback-count") == "1 note"
     assert "tutor Dr Tutor" in page.text_content("#feedback-list li .hint")
     # the dashboard's finished attempts count it too

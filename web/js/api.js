@@ -37,6 +37,7 @@ export const OPS = {
   seriesCsv: ["export_series_csv"],
   feedback: ["list_feedback"], // FeedbackPublic[] of a session id, oldest first
   addFeedback: ["add_feedback"],
+  editFeedback: ["edit_feedback"],
   deleteFeedback: ["delete_feedback"],
   studentProgress: ["student_progress"],
   studentCsv: ["export_student_csv"],

@@ -1,7 +1,7 @@
 // feedback.js: tutors' written feedback on an attempt, in the progress report: the notes
-// (who wrote them, when, what), and for tutors and admins a box to add one and a button
-// to delete their own (an admin: any); the student's picker links the attempts that have
-// some. Text is shown as text, never as HTML.
+// (who wrote them, when, what), and for tutors and admins a box to add one, correct their
+// own, and delete their own (an admin: any); the student's picker links the attempts that
+// have some. Text is shown as text, never as HTML.
 
 import { call } from "./api.js";
 import { $, fmtDate, sidParams } from "./page.js";
@@ -12,11 +12,15 @@ export const canWrite = (role) => role === "tutor" || role === "admin";
 
 export const canDelete = (note, auth) => auth.role === "admin" || note.author_id === auth.userId;
 
-/** "tutor Kim Lee, 20/12/2026 14:05"; an author whose account is gone stays anonymous. */
+/** Only its author corrects a note (an admin deletes instead: the words stay the author's). */
+export const canEdit = (note, auth) => canWrite(auth.role) && note.author_id === auth.userId;
+
+/** "tutor Kim Lee, 20/12/2026 14:05" (and "(edited)" once corrected); an author whose
+ *  account is gone stays anonymous. */
 export function authorLine(note, date = fmtDate) {
   const who = note.author_id === null ? "a former member of the lab"
     : `${note.author_role ?? ""} ${note.author}`.trim();
-  return `${who}, ${date(note.created_at)}`;
+  return `${who}, ${date(note.created_at)}${note.edited_at ? " (edited)" : ""}`;
 }
 
 /** The attempts table's cell: how many notes an attempt has. */
@@ -36,16 +40,21 @@ export class FeedbackPanel {
     this.auth = auth;
     this.onCount = onCount;
     this.sessionId = null;
+    this.editing = null; // the note the box corrects, or null: the box adds one
     this.form = $("#feedback-form", root);
     this.text = $("#feedback-text", root);
     this.status = $("#feedback-status", root);
+    this.submit = $("#feedback-add", root);
+    this.cancel = $("#feedback-cancel", root);
     this.form.hidden = !canWrite(auth.role);
     this.text.maxLength = MAX_FEEDBACK;
-    this.form.addEventListener("submit", (ev) => { ev.preventDefault(); this.add(); });
+    this.form.addEventListener("submit", (ev) => { ev.preventDefault(); this.save(); });
+    this.cancel.addEventListener("click", () => this.startEdit(null));
   }
 
   async show(sessionId) {
     this.sessionId = sessionId;
+    this.startEdit(null);
     this.status.textContent = "";
     this.render(await call("feedback", { params: sidParams(sessionId) }));
   }
@@ -68,6 +77,13 @@ export class FeedbackPanel {
     body.className = "feedback-text";
     body.textContent = note.text;
     li.append(head, body);
+    if (canEdit(note, this.auth)) {
+      const edit = document.createElement("button");
+      edit.className = "link no-print";
+      edit.textContent = "Edit";
+      edit.addEventListener("click", () => this.startEdit(note));
+      head.append(" ", edit);
+    }
     if (canDelete(note, this.auth)) {
       const del = document.createElement("button");
       del.className = "link danger no-print";
@@ -78,16 +94,28 @@ export class FeedbackPanel {
     return li;
   }
 
-  async add() {
+  /** The box corrects `note` (its text in the box), or adds a new one (note null). */
+  startEdit(note) {
+    this.editing = note;
+    this.text.value = note ? note.text : "";
+    this.submit.textContent = note ? "Save changes" : "Add feedback";
+    this.cancel.hidden = !note;
+    if (note) this.text.focus();
+  }
+
+  async save() {
     const text = this.text.value.trim();
     if (!text) { this.status.textContent = "Write the feedback first."; return; }
     const sid = this.sessionId;
+    const editing = this.editing;
     this.status.textContent = "Saving…";
     try {
-      const note = await call("addFeedback", { params: sidParams(sid), body: { text } });
+      const note = editing
+        ? await call("editFeedback", { params: { ...sidParams(sid), feedback_id: editing.id }, body: { text } })
+        : await call("addFeedback", { params: sidParams(sid), body: { text } });
       if (sid !== this.sessionId) return; // another attempt was picked meanwhile
-      this.text.value = "";
-      this.render([...this.notes, note]);
+      this.startEdit(null);
+      this.render(editing ? this.notes.map((n) => (n.id === note.id ? note : n)) : [...this.notes, note]);
       this.status.textContent = "Feedback saved: the student sees it in their report.";
     } catch (err) {
       this.status.textContent = `Not saved: ${err.message}`; // the text stays in the box
@@ -100,6 +128,7 @@ export class FeedbackPanel {
     try {
       await call("deleteFeedback", { params: { ...sidParams(sid), feedback_id: note.id } });
       if (sid !== this.sessionId) return;
+      if (this.editing?.id === note.id) this.startEdit(null);
       this.render(this.notes.filter((n) => n.id !== note.id));
       this.status.textContent = "Feedback deleted.";
     } catch (err) {

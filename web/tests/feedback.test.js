@@ -2,7 +2,8 @@
 import { test } from "node:test";
 import assert from "node:assert/strict";
 
-const { attemptsWithFeedback, authorLine, canDelete, canWrite, countText } = await import("../js/feedback.js");
+const { attemptsWithFeedback, authorLine, canDelete, canEdit, canWrite, countText } =
+  await import("../js/feedback.js");
 
 const note = { id: 7, author_id: 3, author: "Kim Lee", author_role: "tutor", created_at: 1.8e9, text: "x" };
 const day = () => "15/01/2027 08:00";
@@ -41,4 +42,11 @@ test("the picker links the latest attempts with feedback, and only those", () =>
   ];
   assert.deepEqual(attemptsWithFeedback(attempts).map((a) => a.session_id), ["e", "c", "a"]);
   assert.deepEqual(attemptsWithFeedback([{ session_id: "x", started_at: 1, feedback_count: 0 }]), []);
+});
+
+test("a corrected note says so; only its author corrects it", () => {
+  assert.equal(authorLine({ ...note, edited_at: 1.8e9 + 60 }, day), "tutor Kim Lee, 15/01/2027 08:00 (edited)");
+  assert.equal(canEdit(note, { role: "tutor", userId: 3 }), true);
+  assert.equal(canEdit(note, { role: "admin", userId: 1 }), false);
+  assert.equal(canEdit(note, { role: "tutor", userId: 4 }), false);
 });

@@ -1,11 +1,11 @@
-"""Tutors' written feedback on an attempt: its tutors and admins write it, its student
-reads it beside the attempt's scores in the progress report."""
+"""Tutors' written feedback on an attempt: its tutors and admins write it (its author
+corrects it), its student reads it beside the attempt's scores in the progress report."""
 
 from __future__ import annotations
 
 import sqlalchemy as sa
 from fastapi import APIRouter, HTTPException, status
-from fillsim.schemas.api import ErrorBody, FeedbackCreate, FeedbackPublic, Role
+from fillsim.schemas.api import ErrorBody, FeedbackCreate, FeedbackPublic, FeedbackUpdate, Role
 from fillsim.server.api.deps import CurrentUser, IdPath, SessionDep, TutorUser
 from fillsim.server.api.routes.sessions import SessionIdPath, visible_attempt
 from fillsim.server.store import feedback as feedback_queries
@@ -18,7 +18,8 @@ def feedback_public(row: sa.Row, session_id: str) -> FeedbackPublic:
     return FeedbackPublic(
         id=row.id, session_id=session_id, author_id=row.author_id,
         author=row.author_full_name or row.author_username or "",
-        author_role=row.author_role, text=row.text, created_at=row.created_at)
+        author_role=row.author_role, text=row.text, created_at=row.created_at,
+        edited_at=row.edited_at)
 
 
 @router.get("/{session_id}/feedback", response_model=list[FeedbackPublic], responses=ERRORS)
@@ -37,13 +38,30 @@ def add_feedback(session_id: SessionIdPath, body: FeedbackCreate, conn: SessionD
     return feedback_public(feedback_queries.by_id(conn, note), session_id)
 
 
-@router.delete("/{session_id}/feedback/{feedback_id}", status_code=204, responses=ERRORS)
-def delete_feedback(session_id: SessionIdPath, feedback_id: IdPath, conn: SessionDep,
-                    user: TutorUser) -> None:
+def _note_of(conn: sa.Connection, user: sa.Row, session_id: str, feedback_id: int) -> sa.Row:
     attempt = visible_attempt(conn, user, session_id)
     note = feedback_queries.by_id(conn, feedback_id)
     if note is None or note.attempt_id != attempt.id:
         raise HTTPException(status.HTTP_404_NOT_FOUND, "no such feedback on this attempt")
+    return note
+
+
+@router.patch("/{session_id}/feedback/{feedback_id}", response_model=FeedbackPublic,
+              responses=ERRORS)
+def edit_feedback(session_id: SessionIdPath, feedback_id: IdPath, body: FeedbackUpdate,
+                  conn: SessionDep, user: TutorUser) -> FeedbackPublic:
+    """Its author corrects it (the words stay the author's: an admin deletes instead)."""
+    note = _note_of(conn, user, session_id, feedback_id)
+    if note.author_id != user.id:
+        raise HTTPException(status.HTTP_403_FORBIDDEN, "only its author can edit feedback")
+    feedback_queries.edit(conn, feedback_id, body.text)
+    return feedback_public(feedback_queries.by_id(conn, feedback_id), session_id)
+
+
+@router.delete("/{session_id}/feedback/{feedback_id}", status_code=204, responses=ERRORS)
+def delete_feedback(session_id: SessionIdPath, feedback_id: IdPath, conn: SessionDep,
+                    user: TutorUser) -> None:
+    note = _note_of(conn, user, session_id, feedback_id)
     if user.role != Role.ADMIN and note.author_id != user.id:
         raise HTTPException(status.HTTP_403_FORBIDDEN,
                             "only its author or an admin can delete feedback")

@@ -24,6 +24,7 @@ def upgrade() -> None:
         sa.Column("author_id", sa.Integer(), nullable=True),
         sa.Column("text", sa.Text(), nullable=False),
         sa.Column("created_at", sa.Float(), nullable=False),
+        sa.Column("edited_at", sa.Float(), nullable=True),
         sa.ForeignKeyConstraint(["attempt_id"], ["attempts.id"],
                                 name=op.f("fk_feedback_attempt_id_attempts"),
                                 ondelete="CASCADE"),

@@ -77,20 +77,15 @@ export class FeedbackPanel {
     body.className = "feedback-text";
     body.textContent = note.text;
     li.append(head, body);
-    if (canEdit(note, this.auth)) {
-      const edit = document.createElement("button");
-      edit.className = "link no-print";
-      edit.textContent = "Edit";
-      edit.addEventListener("click", () => this.startEdit(note));
-      head.append(" ", edit);
-    }
-    if (canDelete(note, this.auth)) {
-      const del = document.createElement("button");
-      del.className = "link danger no-print";
-      del.textContent = "Delete";
-      del.addEventListener("click", () => this.remove(note));
-      head.append(" ", del);
-    }
+    const action = (label, className, onClick) => {
+      const button = document.createElement("button");
+      button.className = `link no-print ${className}`;
+      button.textContent = label;
+      button.addEventListener("click", onClick);
+      head.append(" ", button);
+    };
+    if (canEdit(note, this.auth)) action("Edit", "", () => this.startEdit(note));
+    if (canDelete(note, this.auth)) action("Delete", "danger", () => this.remove(note));
     return li;
   }
 

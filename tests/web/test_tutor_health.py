@@ -38,7 +38,9 @@ def test_poses_per_second_is_per_wall_second(lab, browser):
             due = time.monotonic()
             while not stop.is_set():
                 c.post(f"/api/sessions/{sid}/pose", json={"position": tool})
-                due += 1 / POSE_HZ
+                # steady: a stall (a busy CI box) is not caught up in a burst, which the
+                # page's short window would read as a faster client than the test's 6 s
+                due = max(due + 1 / POSE_HZ, time.monotonic())
                 time.sleep(max(0.0, due - time.monotonic()))
 
     sender = threading.Thread(target=client, daemon=True)

@@ -195,6 +195,7 @@ class AttemptPublic(_Reply):
     end_reason: str
     scores: dict[str, Any] | None = None
     feedback_count: int = 0  # tutors' feedback notes on it (progress reports)
+    feedback_unread: int = 0  # of those, new to its student (not opened since written)
 
 
 class LiveState(_Reply):
@@ -390,6 +391,7 @@ class FeedbackPublic(_Reply):
     text: str
     created_at: float
     edited_at: float | None = None  # its author's last correction
+    read_at: float | None = None  # when its student opened it; None: new to them
 
 
 class StudentProgress(_Reply):

@@ -1,9 +1,10 @@
-"""Queries on tutors' feedback on attempts: add, list (oldest first), count, texts for
-exports, edit, delete."""
+"""Queries on tutors' feedback on attempts: add, list (oldest first), count (and how many
+are new to the student), texts for exports, edit, mark read, delete."""
 
 from __future__ import annotations
 
 import time
+from typing import NamedTuple
 
 import sqlalchemy as sa
 from fillsim.server.store.tables import feedback, users
@@ -45,19 +46,33 @@ def by_id(conn: sa.Connection, feedback_id: int) -> sa.Row | None:
     return conn.execute(_select().where(feedback.c.id == feedback_id)).first()
 
 
-def counts(conn: sa.Connection, attempt_ids: list[int]) -> dict[int, int]:
+class NoteCount(NamedTuple):
+    total: int
+    unread: int  # not opened by the attempt's student since written or corrected
+
+
+def counts(conn: sa.Connection, attempt_ids: list[int]) -> dict[int, NoteCount]:
     """How many feedback notes each of these attempts has (absent: none)."""
     if not attempt_ids:
         return {}
+    unread = sa.func.sum(sa.case((feedback.c.read_at.is_(None), 1), else_=0))
     rows = conn.execute(
-        sa.select(feedback.c.attempt_id, sa.func.count())
+        sa.select(feedback.c.attempt_id, sa.func.count(), unread)
         .where(feedback.c.attempt_id.in_(attempt_ids)).group_by(feedback.c.attempt_id))
-    return {int(a): int(n) for a, n in rows}
+    return {int(a): NoteCount(int(n), int(u)) for a, n, u in rows}
 
 
 def edit(conn: sa.Connection, feedback_id: int, text: str) -> None:
+    # a correction is new to the student again
     conn.execute(feedback.update().where(feedback.c.id == feedback_id)
-                 .values(text=text, edited_at=time.time()))
+                 .values(text=text, edited_at=time.time(), read_at=None))
+
+
+def mark_read(conn: sa.Connection, attempt_id: int) -> None:
+    """The attempt's student has opened its notes: those new to them are read now."""
+    conn.execute(feedback.update()
+                 .where(feedback.c.attempt_id == attempt_id, feedback.c.read_at.is_(None))
+                 .values(read_at=time.time()))
 
 
 def delete(conn: sa.Connection, feedback_id: int) -> None:

@@ -174,5 +174,8 @@ feedback = sa.Table(
     sa.Column("text", sa.Text, nullable=False),
     sa.Column("created_at", sa.Float, nullable=False),
     sa.Column("edited_at", sa.Float, nullable=True),  # its author's last correction
+    # when the attempt's student opened it; None: new to them (never opened, or corrected
+    # since)
+    sa.Column("read_at", sa.Float, nullable=True),
     sa.Index("ix_feedback_attempt_created", "attempt_id", "created_at"),
 )

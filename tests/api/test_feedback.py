@@ -138,3 +138,58 @@ def test_feedback_on_no_such_attempt_is_404(lab):
     with lab.client("tutor") as c:
         r = c.post("/api/sessions/no-such-session/feedback", json={"text": NOTE})
         assert r.status_code == 404 and r.json()["detail"] == "no such session"
+
+
+def _unread(client, sid: str) -> tuple[int, int]:
+    """(notes, new to the student) of an attempt in each view of it, which must agree."""
+    views = [
+        next(a for a in client.get("/api/sessions").json() if a["session_id"] == sid),
+        client.get(f"/api/sessions/{sid}").json()["attempt"],
+        client.get(f"/api/sessions/{sid}/series").json()["attempt"],
+    ]
+    seen = {(a["feedback_count"], a["feedback_unread"]) for a in views}
+    assert len(seen) == 1, seen
+    return seen.pop()
+
+
+def test_a_note_is_new_to_the_student_until_they_open_it_and_again_once_corrected(lab):
+    sid = _finished_attempt(lab, "alice")
+    with lab.client("tutor") as c:
+        first = c.post(f"/api/sessions/{sid}/feedback", json={"text": "Good margins."}).json()
+        c.post(f"/api/sessions/{sid}/feedback", json={"text": NOTE})
+        assert first["read_at"] is None
+        # the tutor's own look is not the student's
+        r = c.post(f"/api/sessions/{sid}/feedback/read")
+        assert r.status_code == 403
+        assert r.json()["detail"] == "only the attempt's student marks its feedback read"
+        assert _unread(c, sid) == (2, 2)
+    with lab.client("bob") as c:  # a classmate sees nothing of it
+        assert c.post(f"/api/sessions/{sid}/feedback/read").status_code == 403
+    with lab.client("alice") as c:
+        assert _unread(c, sid) == (2, 2)
+        progress = c.get(f"/api/reports/students/{lab.ids['alice']}").json()
+        assert {a["session_id"]: a["feedback_unread"] for a in progress["attempts"]}[sid] == 2
+        r = c.post(f"/api/sessions/{sid}/feedback/read")
+        assert r.status_code == 200, r.text
+        read = r.json()
+        assert [n["text"] for n in read] == ["Good margins.", NOTE]
+        assert all(n["read_at"] >= n["created_at"] for n in read)
+        assert _unread(c, sid) == (2, 0)
+        # reading again keeps the time they first read it
+        assert c.post(f"/api/sessions/{sid}/feedback/read").json() == read
+    with lab.client("tutor") as c:
+        # the tutor sees when it was read; a correction is new to the student again
+        assert [n["read_at"] for n in c.get(f"/api/sessions/{sid}/feedback").json()] == [
+            n["read_at"] for n in read]
+        fixed = c.patch(f"/api/sessions/{sid}/feedback/{first['id']}",
+                        json={"text": "Good margins, well adapted."}).json()
+        assert fixed["read_at"] is None
+        c.post(f"/api/sessions/{sid}/feedback", json={"text": "See me about the cure."})
+    with lab.client("alice") as c:
+        assert _unread(c, sid) == (3, 2)
+        notes = c.get(f"/api/sessions/{sid}/feedback").json()
+        assert [n["read_at"] is None for n in notes] == [True, False, True]
+    with lab.client() as anonymous:
+        assert anonymous.post(f"/api/sessions/{sid}/feedback/read").status_code == 401
+    with lab.client("alice") as c:
+        assert c.post("/api/sessions/no-such-session/feedback/read").status_code == 404

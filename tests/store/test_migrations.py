@@ -21,7 +21,7 @@ def test_upgrade_from_empty_then_again(tmp_path):
     engine = make_engine(tmp_path / "db.sqlite3")
     migrate(engine)
     migrate(engine)  # idempotent
-    assert current_revision(engine) == "0004"
+    assert current_revision(engine) == "0005"
     names = set(sa.inspect(engine).get_table_names())
     assert TABLES <= names and "alembic_version" in names
 

@@ -256,8 +256,9 @@ def test_finished_attempt_in_report(lab, browser, student_page, shots):
 
 
 def test_tutor_feedback_reaches_the_students_report(lab, browser, student_page, shots):
-    """The tutor writes feedback under the finished attempt in the report; the student
-    reads it there as written (text, not HTML) and the attempts table counts it."""
+    """The tutor writes feedback under the finished attempt in the report; the student's
+    start page says it is new and links it; the student reads it in the report as written
+    (text, not HTML), marked new that once; the tutor then sees that it was read."""
     with lab.client("student") as c:
         sid = [a for a in c.get("/api/sessions").json()
                if a["status"] not in ("running", "paused")][-1]["session_id"]
@@ -285,26 +286,49 @@ def test_tutor_feedback_reaches_the_students_report(lab, browser, student_page, 
     assert page.text_content("#feedback-list li .feedback-text") == note
     assert page.text_content("#feedback-add") == "Add feedback" and page.is_hidden(
         "#feedback-cancel")
-    assert page.text_content(f"#attempts tr[data-session='{sid}'] .feedback-count") == "1 note"
+    assert page.text_content(f"#attempts tr[data-session='{sid}'] .feedback-count") == (
+        "1 note (1 unread)")
     assert "tutor Dr Tutor" in page.text_content("#feedback-list li .hint")
+    assert "not read by the student yet" in page.text_content("#feedback-list li .hint")
     # the dashboard's finished attempts count it too
     page.goto(f"{lab.base_url}/tutor.html")
     page.wait_for_selector(f"#finished tr[data-session='{sid}']", timeout=30_000)
-    assert "1 note" in page.text_content(f"#finished tr[data-session='{sid}']")
+    assert "1 note (1 unread)" in page.text_content(f"#finished tr[data-session='{sid}']")
     page.close()
 
     student = student_page
-    student.goto(f"{lab.base_url}/report.html?session={sid}")
+    # the start page tells the student that new feedback waits, and where
+    student.goto(f"{lab.base_url}/student.html")
+    student.wait_for_selector("#feedback-notice:not([hidden])", timeout=30_000)
+    assert student.text_content("#feedback-notice-title") == "New feedback from your tutors"
+    assert student.get_attribute("#feedback-attempts a", "href") == f"/report.html?session={sid}"
+    assert student.text_content("#feedback-attempts a").endswith("box_practice: 1 note (1 new)")
+    student.click("#feedback-attempts a")
     student.wait_for_selector("#feedback-list li", timeout=30_000)
     assert student.text_content("#feedback-list li .feedback-text") == note
     assert student.locator("#feedback-list b").count() == 0  # shown as text
     assert student.is_hidden("#feedback-form") and student.is_hidden("#no-feedback")
     assert student.locator("#feedback-list button").count() == 0  # not theirs to delete
-    assert student.text_content(
-        f"#attempts tr[data-session='{sid}'] .feedback-count") == "1 note"
+    assert student.text_content("#feedback-list li.unread .new-note") == "New"
     shots(student, "report-feedback", full_page=True)
-    # the start page tells the student where feedback waits
+    # opened: read, and no longer new in the table, on reload or on the start page
+    count_cell = f"#attempts tr[data-session='{sid}'] .feedback-count"
+    student.wait_for_function(f"document.querySelector(\"{count_cell}\")?.textContent"
+                              " === '1 note'", timeout=30_000)
+    student.reload()
+    student.wait_for_selector("#feedback-list li", timeout=30_000)
+    assert student.locator("#feedback-list li.unread").count() == 0
     student.goto(f"{lab.base_url}/student.html")
     student.wait_for_selector("#feedback-notice:not([hidden])", timeout=30_000)
-    assert student.get_attribute("#feedback-attempts a", "href") == f"/report.html?session={sid}"
+    assert student.text_content("#feedback-notice-title") == "Feedback from your tutors"
     assert student.text_content("#feedback-attempts a").endswith("box_practice: 1 note")
+    # and the tutor sees that the student read it
+    page = new_page(browser, [])
+    login(page, lab.base_url, "tutor")
+    page.wait_for_url("**/tutor.html*")
+    page.goto(f"{lab.base_url}/report.html?student={lab.ids['student']}&session={sid}")
+    page.wait_for_selector("#feedback-list li", timeout=30_000)
+    assert "read by the student " in page.text_content("#feedback-list li .hint")
+    assert "not read" not in page.text_content("#feedback-list li .hint")
+    assert page.text_content(f"#attempts tr[data-session='{sid}'] .feedback-count") == "1 note"
+    page.close()

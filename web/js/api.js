@@ -39,6 +39,7 @@ export const OPS = {
   addFeedback: ["add_feedback"],
   editFeedback: ["edit_feedback"],
   deleteFeedback: ["delete_feedback"],
+  readFeedback: ["read_feedback"], // the attempt's student opened its notes
   studentProgress: ["student_progress"],
   studentCsv: ["export_student_csv"],
   cohortReport: ["cohort_report"],

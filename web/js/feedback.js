@@ -1,7 +1,9 @@
 // feedback.js: tutors' written feedback on an attempt, in the progress report: the notes
 // (who wrote them, when, what), and for tutors and admins a box to add one, correct their
 // own, and delete their own (an admin: any); the student's picker links the attempts that
-// have some. Text is shown as text, never as HTML.
+// have some, new ones first. Opening the report marks its notes read for the student (they
+// are marked "new" that time); tutors see whether and when the student read each note.
+// Text is shown as text, never as HTML.
 
 import { call } from "./api.js";
 import { $, fmtDate, sidParams } from "./page.js";
@@ -26,15 +28,29 @@ export function authorLine(note, date = fmtDate) {
 /** The attempts table's cell: how many notes an attempt has. */
 export const countText = (n) => (n > 0 ? `${n} note${n === 1 ? "" : "s"}` : "–");
 
-/** The student's attempts their tutors wrote feedback on, latest first (the picker's
- *  notice links the first few to the report). */
+/** An attempt's notes and how many of them its student has not read: "2 notes (1 new)" to
+ *  the student, "2 notes (1 unread)" to their tutors. */
+export function attemptNotes(a, student = true) {
+  const unread = a.feedback_unread ?? 0;
+  const all = countText(a.feedback_count);
+  return unread > 0 ? `${all} (${unread} ${student ? "new" : "unread"})` : all;
+}
+
+/** For tutors: whether the student has read the note (since it was written or corrected). */
+export const readLine = (note, date = fmtDate) =>
+  (note.read_at ? `read by the student ${date(note.read_at)}` : "not read by the student yet");
+
+/** The student's attempts their tutors wrote feedback on, those with new notes first, then
+ *  latest first (the picker's notice links the first few to the report). */
 export function attemptsWithFeedback(attempts, n = 3) {
+  const fresh = (a) => ((a.feedback_unread ?? 0) > 0 ? 1 : 0);
   return attempts.filter((a) => a.feedback_count > 0)
-    .sort((a, b) => b.started_at - a.started_at).slice(0, n);
+    .sort((a, b) => fresh(b) - fresh(a) || b.started_at - a.started_at).slice(0, n);
 }
 
 export class FeedbackPanel {
-  /** root: the #feedback-box section; onCount(sessionId, n) after a note comes or goes. */
+  /** root: the #feedback-box section; onCount(sessionId, n, unread) after a note comes or
+   *  goes, or the student read them. */
   constructor(root, auth, onCount = () => {}) {
     this.root = root;
     this.auth = auth;
@@ -52,11 +68,19 @@ export class FeedbackPanel {
     this.cancel.addEventListener("click", () => this.startEdit(null));
   }
 
-  async show(sessionId) {
+  /** The notes of an attempt of student studentId; the student opening them reads them. */
+  async show(sessionId, studentId) {
     this.sessionId = sessionId;
+    this.ownAttempt = studentId === this.auth.userId;
     this.startEdit(null);
     this.status.textContent = "";
-    this.render(await call("feedback", { params: sidParams(sessionId) }));
+    const notes = await call("feedback", { params: sidParams(sessionId) });
+    if (sessionId !== this.sessionId) return; // another attempt was picked meanwhile
+    this.render(notes); // marked new as they were before this visit
+    if (this.ownAttempt && notes.some((n) => n.read_at === null)) {
+      await call("readFeedback", { params: sidParams(sessionId) });
+      if (sessionId === this.sessionId) this.onCount(sessionId, notes.length, 0);
+    }
   }
 
   render(notes) {
@@ -64,7 +88,7 @@ export class FeedbackPanel {
     const list = $("#feedback-list", this.root);
     list.replaceChildren(...notes.map((n) => this.item(n)));
     $("#no-feedback", this.root).hidden = notes.length > 0;
-    this.onCount(this.sessionId, notes.length);
+    this.onCount(this.sessionId, notes.length, notes.filter((n) => n.read_at === null).length);
   }
 
   item(note) {
@@ -73,6 +97,15 @@ export class FeedbackPanel {
     const head = document.createElement("p");
     head.className = "hint";
     head.textContent = authorLine(note);
+    if (this.ownAttempt && note.read_at === null) {
+      li.classList.add("unread");
+      const badge = document.createElement("strong");
+      badge.className = "new-note";
+      badge.textContent = "New";
+      head.prepend(badge, " ");
+    } else if (canWrite(this.auth.role)) {
+      head.append(` · ${readLine(note)}`);
+    }
     const body = document.createElement("p");
     body.className = "feedback-text";
     body.textContent = note.text;

@@ -15,7 +15,7 @@ import { forceRange } from "./clinical.js";
 import { hasWebGL2, requireWebGL } from "./webgl.js";
 import { $, initTopbar, fmtDate } from "./page.js";
 import { FINAL } from "./attempts.js";
-import { FeedbackPanel, countText } from "./feedback.js";
+import { FeedbackPanel, attemptNotes } from "./feedback.js";
 
 // events drawn on the force plot (excessive force shows in the plot's red band already)
 const MARKED_EVENTS = new Set(["dispense", "cure", "reset", "paused", "resumed", "disconnect"]);
@@ -128,7 +128,7 @@ function renderAttemptTable(attempts) {
     }
     const fb = tr.insertCell();
     fb.className = "feedback-count";
-    fb.textContent = countText(a.feedback_count);
+    fb.textContent = attemptNotes(a, auth.role === "student");
     tr.addEventListener("click", () => selectAttempt(a));
   }
 }
@@ -210,7 +210,7 @@ async function selectAttempt(a) {
   state.current = series;
   drawForce(series, null, range);
   state.feedback ??= new FeedbackPanel($("#feedback-box"), auth, noteCount);
-  state.feedback.show(a.session_id).catch((err) => { $("#feedback-status").textContent = err.message; });
+  state.feedback.show(a.session_id, a.student_id).catch((err) => { $("#feedback-status").textContent = err.message; });
   $("#export-series").disabled = false;
   $("#export-series").onclick = () => exportSeries(a);
   if (!state.replay) {
@@ -224,12 +224,12 @@ async function selectAttempt(a) {
   state.replay.setGhost(g && g !== a.session_id ? await seriesOf(g) : null);
 }
 
-/** A note came or went: the attempt's count in the table follows. */
-function noteCount(sessionId, n) {
-  const a = state.attempts.find((x) => x.session_id === sessionId);
-  if (a) a.feedback_count = n;
+/** A note came or went, or the student read them: the attempt's cell in the table follows. */
+function noteCount(sessionId, n, unread) {
+  const a = state.attempts.find((x) => x.session_id === sessionId) ?? {};
+  Object.assign(a, { feedback_count: n, feedback_unread: unread });
   const cell = document.querySelector(`#attempts tbody tr[data-session="${CSS.escape(sessionId)}"] .feedback-count`);
-  if (cell) cell.textContent = countText(n);
+  if (cell) cell.textContent = attemptNotes(a, auth.role === "student");
 }
 
 function drawForce(series, ghost, range) {

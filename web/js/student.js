@@ -19,7 +19,7 @@ import { defaultLightPose } from "./light_pose.js";
 import { COLOR_BY_CURE, COLOR_BY_INCREMENT } from "./paste_material.js";
 import { $, initTopbar, showError, sidParams, fmtDate, fmtDay } from "./page.js";
 import { assignedExercises, assignedLine } from "./assigned.js";
-import { attemptsWithFeedback, countText } from "./feedback.js";
+import { attemptNotes, attemptsWithFeedback } from "./feedback.js";
 
 const LIVE_STATUSES = new Set(["running", "paused"]);
 const CURE_SHOW_S = 3;
@@ -119,11 +119,13 @@ function showFeedbackNotice(own) {
     const li = document.createElement("li");
     const link = document.createElement("a");
     link.href = `/report.html?session=${encodeURIComponent(a.session_id)}`;
-    link.textContent = `${fmtDate(a.started_at)} ${a.exercise}: ${countText(a.feedback_count)}`;
+    link.textContent = `${fmtDate(a.started_at)} ${a.exercise}: ${attemptNotes(a)}`;
     li.appendChild(link);
     return li;
   }));
   $("#feedback-notice").hidden = rows.length === 0;
+  $("#feedback-notice-title").textContent = rows.some((a) => a.feedback_unread > 0)
+    ? "New feedback from your tutors" : "Feedback from your tutors";
 }
 
 /** Ask the hub for the session's state until `handled(state)` is true, waiting each of

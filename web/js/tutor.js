@@ -14,7 +14,7 @@ import { overallBand, bandClass } from "./scores.js";
 import { $, initTopbar, fmtDate, fmtDay } from "./page.js";
 import { initRoster } from "./roster.js";
 import { FINAL, liveStatus } from "./attempts.js";
-import { countText } from "./feedback.js";
+import { attemptNotes } from "./feedback.js";
 
 const POLL_MS = 2000;
 
@@ -214,7 +214,7 @@ async function refreshFinished() {
   const body = $("#finished tbody");
   const done = all.filter((a) => FINAL.has(a.status));
   $("#no-finished").hidden = done.length > 0;
-  const key = done.map((a) => `${a.session_id}:${a.status}:${a.scores ? 1 : 0}:${a.feedback_count}`).join(",");
+  const key = done.map((a) => `${a.session_id}:${a.status}:${a.scores ? 1 : 0}:${a.feedback_count}:${a.feedback_unread}`).join(",");
   if (body.dataset.key === key) return;
   body.dataset.key = key;
   body.innerHTML = "";
@@ -225,7 +225,7 @@ async function refreshFinished() {
     const band = overallBand(a.scores);
     const cells = [a.student_username, a.exercise, a.status, fmtDate(a.ended_at),
       a.ended_at ? formatTime(a.ended_at - a.started_at) : "–", band ?? (a.scores ? "scored" : "–"),
-      countText(a.feedback_count)];
+      attemptNotes(a, false)];
     cells.forEach((v, i) => {
       const td = tr.insertCell();
       td.textContent = v;

@@ -1,5 +1,7 @@
 """Tutors' written feedback on an attempt: its tutors and admins write it (its author
-corrects it), its student reads it beside the attempt's scores in the progress report."""
+corrects it), its student reads it beside the attempt's scores in the progress report and
+marks it read by opening it there (a note is new to them until then, and again once
+corrected)."""
 
 from __future__ import annotations
 
@@ -19,7 +21,7 @@ def feedback_public(row: sa.Row, session_id: str) -> FeedbackPublic:
         id=row.id, session_id=session_id, author_id=row.author_id,
         author=row.author_full_name or row.author_username or "",
         author_role=row.author_role, text=row.text, created_at=row.created_at,
-        edited_at=row.edited_at)
+        edited_at=row.edited_at, read_at=row.read_at)
 
 
 @router.get("/{session_id}/feedback", response_model=list[FeedbackPublic], responses=ERRORS)
@@ -36,6 +38,20 @@ def add_feedback(session_id: SessionIdPath, body: FeedbackCreate, conn: SessionD
     attempt = visible_attempt(conn, user, session_id)  # a tutor: one of their students
     note = feedback_queries.add(conn, attempt.id, user.id, body.text)
     return feedback_public(feedback_queries.by_id(conn, note), session_id)
+
+
+@router.post("/{session_id}/feedback/read", response_model=list[FeedbackPublic],
+             responses=ERRORS)
+def read_feedback(session_id: SessionIdPath, conn: SessionDep,
+                  user: CurrentUser) -> list[FeedbackPublic]:
+    """The attempt's student has read its notes (a tutor's look does not count): the notes
+    as they were, with the time they were first read."""
+    attempt = visible_attempt(conn, user, session_id)
+    if attempt.student_id != user.id:
+        raise HTTPException(status.HTTP_403_FORBIDDEN,
+                            "only the attempt's student marks its feedback read")
+    feedback_queries.mark_read(conn, attempt.id)
+    return [feedback_public(r, session_id) for r in feedback_queries.of_attempt(conn, attempt.id)]
 
 
 def _note_of(conn: sa.Connection, user: sa.Row, session_id: str, feedback_id: int) -> sa.Row:

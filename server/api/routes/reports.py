@@ -58,7 +58,7 @@ def student_progress(student_id: IdPath, conn: SessionDep, user: CurrentUser) ->
     rows = reports.attempts_with_scores(conn, attempts.c.student_id == student.id)
     notes = feedback_queries.counts(conn, [r.id for r in rows])
     return StudentProgress(student=UserPublic.model_validate(student), attempts=[
-        attempt_public(r, r.scores, notes.get(r.id, 0)) for r in rows])
+        attempt_public(r, r.scores, notes.get(r.id)) for r in rows])
 
 
 def _csv(rows: list[list], filename: str) -> Response:

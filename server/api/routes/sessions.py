@@ -45,6 +45,7 @@ from fillsim.server.store import feedback as feedback_queries
 from fillsim.server.store import reports
 from fillsim.server.store import users as user_queries
 from fillsim.server.store.attempts import LIVE_STATUSES
+from fillsim.server.store.feedback import NoteCount
 from fillsim.server.store.tables import attempts
 
 router = APIRouter(prefix="/sessions", tags=["sessions"])
@@ -54,18 +55,19 @@ SessionIdPath = Annotated[str, Path(pattern=r"^[A-Za-z0-9_-]{4,64}$")]
 
 
 def attempt_public(row: sa.Row, scores: dict | None = None,
-                   feedback_count: int = 0) -> AttemptPublic:
+                   notes: NoteCount | None = None) -> AttemptPublic:
+    notes = notes or NoteCount(0, 0)
     return AttemptPublic(
         attempt_id=row.id, session_id=row.session_id, student_id=row.student_id,
         student_username=row.student_username, exercise=row.exercise_name,
         worker_id=row.worker_id, status=row.status, started_at=row.started_at,
         ended_at=row.ended_at, end_reason=row.end_reason, scores=scores,
-        feedback_count=feedback_count,
+        feedback_count=notes.total, feedback_unread=notes.unread,
     )
 
 
-def _feedback_count(conn: sa.Connection, row: sa.Row) -> int:
-    return feedback_queries.counts(conn, [row.id]).get(row.id, 0)
+def _feedback_count(conn: sa.Connection, row: sa.Row) -> NoteCount | None:
+    return feedback_queries.counts(conn, [row.id]).get(row.id)
 
 
 def visible_attempt(conn: sa.Connection, user: sa.Row, session_id: str) -> sa.Row:
@@ -165,7 +167,7 @@ def list_sessions(
         .order_by(attempts.c.started_at.desc()).limit(limit)
     ))
     notes = feedback_queries.counts(conn, [r.id for r in rows])
-    return [attempt_public(r, feedback_count=notes.get(r.id, 0)) for r in rows]
+    return [attempt_public(r, notes=notes.get(r.id)) for r in rows]
 
 
 def _live_state(hub, session_id: str) -> LiveState | None:

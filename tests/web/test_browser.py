@@ -219,6 +219,41 @@ def test_tutor_sees_and_opens_the_session(lab, browser, student_page, shots):
     page.close()
 
 
+def test_a_watching_tutors_note_reaches_the_live_student(lab, browser, student_page):
+    """A tutor watching a live attempt writes a note; the student's view shows it within
+    seconds as written (text, not HTML), marked new; the tutor's view then says the
+    student read it; it is the attempt's feedback, kept for its report."""
+    sid = student_page.evaluate("window.__fillsim.sessionId")
+    assert student_page.is_hidden("#live-notes")  # no notes yet, and no box for a student
+    page = new_page(browser, [])
+    login(page, lab.base_url, "tutor")
+    page.wait_for_url("**/tutor.html*")
+    page.goto(f"{lab.base_url}/student.html?session={sid}")
+    page.wait_for_selector("#live-note-form:not([hidden])", timeout=30_000)
+    page.click("#live-note-send")  # nothing written yet: said so, nothing sent
+    page.wait_for_function("document.querySelector('#live-note-status').textContent"
+                           " === 'Write the note first.'")
+    note = "Condense the <i>distal</i> corner first."
+    page.fill("#live-note-text", note)
+    page.click("#live-note-send")
+    page.wait_for_selector("#live-note-list li", timeout=30_000)
+    assert page.input_value("#live-note-text") == ""
+    student_page.wait_for_selector("#live-notes:not([hidden]) #live-note-list li.unread",
+                                   timeout=30_000)
+    assert student_page.text_content("#live-note-list li .feedback-text") == note
+    assert student_page.locator("#live-note-list i").count() == 0  # shown as text
+    assert student_page.text_content("#live-note-list li .new-note") == "New"
+    assert student_page.is_hidden("#live-note-form")
+    page.wait_for_function("(document.querySelector('#live-note-list li .hint')?.textContent"
+                           " ?? '').includes('· read by the student ')", timeout=30_000)
+    with lab.client("tutor") as c:
+        notes = c.get(f"/api/sessions/{sid}/feedback").json()
+        assert [n["text"] for n in notes] == [note] and notes[0]["read_at"] is not None
+        # the report tests after this one start from an attempt without feedback
+        assert c.delete(f"/api/sessions/{sid}/feedback/{notes[0]['id']}").status_code == 204
+    page.close()
+
+
 def test_finished_attempt_in_report(lab, browser, student_page, shots):
     page = student_page
     sid = page.evaluate("window.__fillsim.sessionId")

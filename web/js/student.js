@@ -20,6 +20,7 @@ import { COLOR_BY_CURE, COLOR_BY_INCREMENT } from "./paste_material.js";
 import { $, initTopbar, showError, sidParams, fmtDate, fmtDay } from "./page.js";
 import { assignedExercises, assignedLine } from "./assigned.js";
 import { attemptNotes, attemptsWithFeedback } from "./feedback.js";
+import { LiveNotes } from "./live_notes.js";
 
 const LIVE_STATUSES = new Set(["running", "paused"]);
 const CURE_SHOW_S = 3;
@@ -158,6 +159,9 @@ async function runSession(wire, sid, watching) {
   const a = state?.attempt;
   $("#title").textContent = a ? `${exercise?.title ?? a.exercise} · ${a.student_username}${watching ? " (watching)" : ""}` : sid;
   const hud = new Hud($("#hud"));
+  // a watching tutor's notes to the student, and the student's view of them
+  const notes = new LiveNotes($("#live-notes"), auth, sid, { student: !watching });
+  notes.start();
   // the band of this session's material on its tool, as the worker scores it
   hud.setRange(forceRange(exercise, state?.scene));
   // A tutor watching supervises: pause or resume the attempt, or end it; the material
@@ -197,6 +201,7 @@ async function runSession(wire, sid, watching) {
   const showEnded = async () => {
     if (endedMessage !== null) { hud.warn("ended", endedMessage, endedLink); return; }
     for (const b of $("#actions").querySelectorAll("button")) b.disabled = true; // all over
+    notes.stop();
     endedMessage = endedText(null, !watching);
     hud.warn("ended", endedMessage, endedLink);
     await pollSession(sid, (st) => {
@@ -214,6 +219,7 @@ async function runSession(wire, sid, watching) {
     if (refused) return;
     refused = true;
     for (const b of $("#actions").querySelectorAll("button")) b.disabled = true;
+    notes.stop();
     if (drive) drive.enabled = false;
     sender?.stop();
     driveSocket?.close();
@@ -329,7 +335,8 @@ async function runSession(wire, sid, watching) {
   $("#act-cure").addEventListener("click", cure);
   $("#act-reset").addEventListener("click", () => act("Reset", "reset", undefined, () => { needSync = true; }));
   window.addEventListener("keydown", (e) => {
-    if (e.target instanceof HTMLInputElement || e.target instanceof HTMLSelectElement) return;
+    const t = e.target;
+    if (t instanceof HTMLInputElement || t instanceof HTMLSelectElement || t instanceof HTMLTextAreaElement) return;
     if (e.key === "d") dispense();
     else if (e.key === "c") cure();
   });

@@ -1,0 +1,120 @@
+// live_notes.js: tutors' notes during a live attempt, in the live view's HUD. A tutor
+// watching the attempt writes a short note ("condense the distal corner first"); the
+// student's view shows it within a few seconds, marked new until seen there, and the
+// tutor's view says when the student read it. The notes are the attempt's feedback
+// (feedback.js, /api/sessions/{id}/feedback): they stay in its progress report.
+
+import { call } from "./api.js";
+import { $, sidParams } from "./page.js";
+import { MAX_FEEDBACK, authorLine, canWrite, readLine } from "./feedback.js";
+
+export const POLL_MS = 4000;
+export const SHOWN = 3; // the latest notes in the HUD (all of them in the report)
+// A note stays marked new this long after it first showed (its student is busy with the
+// tool; the hub has it read from the first showing).
+export const NEW_FOR_MS = 30_000;
+
+/** The latest `n` notes, oldest first (as the report lists them). */
+export const latestNotes = (notes, n = SHOWN) => notes.slice(Math.max(0, notes.length - n));
+
+export class LiveNotes {
+  /** root: the #live-notes section; student: the viewer is the attempt's student. */
+  constructor(root, auth, sessionId, { student }) {
+    this.root = root;
+    this.auth = auth;
+    this.sid = sessionId;
+    this.student = student;
+    this.list = $("#live-note-list", root);
+    this.form = $("#live-note-form", root);
+    this.text = $("#live-note-text", root);
+    this.status = $("#live-note-status", root);
+    this.form.hidden = student || !canWrite(auth.role);
+    this.text.maxLength = MAX_FEEDBACK;
+    this.form.addEventListener("submit", (ev) => { ev.preventDefault(); this.send(); });
+    this.root.hidden = this.form.hidden; // a student's: once a note comes
+    this.sig = null;
+    this.timer = null;
+    this.firstShown = new Map(); // note id -> when this view first showed it unread
+  }
+
+  /** Marked new: unread, or first shown unread here less than NEW_FOR_MS ago. */
+  isNew(note, now = Date.now()) {
+    if (!this.student) return false;
+    if (note.read_at === null && !this.firstShown.has(note.id)) this.firstShown.set(note.id, now);
+    const since = this.firstShown.get(note.id);
+    return since !== undefined && now - since < NEW_FOR_MS;
+  }
+
+  start() {
+    this.refresh();
+    this.timer = setInterval(() => this.refresh(), POLL_MS);
+  }
+
+  /** The attempt ended: the notes stay on screen, no more are asked for or sent. */
+  stop() {
+    clearInterval(this.timer);
+    this.timer = null;
+    this.form.hidden = true;
+  }
+
+  async refresh() {
+    let notes;
+    try {
+      notes = await call("feedback", { params: sidParams(this.sid) });
+    } catch {
+      return; // the HUD's connection line tells of a lost server; next round again
+    }
+    this.render(notes);
+    if (this.student && notes.some((n) => n.read_at === null)) {
+      // shown now: read (marked new until the next round)
+      await call("readFeedback", { params: sidParams(this.sid) }).catch(() => {});
+    }
+  }
+
+  render(notes) {
+    const shown = latestNotes(notes);
+    const now = Date.now();
+    const fresh = new Set(shown.filter((n) => this.isNew(n, now)).map((n) => n.id));
+    const sig = JSON.stringify(shown.map((n) => [n.id, n.text, n.edited_at, n.read_at, fresh.has(n.id)]));
+    if (sig === this.sig) return; // unchanged: no DOM write every round
+    this.sig = sig;
+    this.list.replaceChildren(...shown.map((n) => this.item(n, fresh.has(n.id))));
+    this.root.hidden = shown.length === 0 && this.form.hidden;
+  }
+
+  item(note, fresh) {
+    const li = document.createElement("li");
+    li.dataset.id = String(note.id);
+    const head = document.createElement("p");
+    head.className = "hint";
+    head.textContent = authorLine(note);
+    if (fresh) {
+      li.classList.add("unread");
+      const badge = document.createElement("strong");
+      badge.className = "new-note";
+      badge.textContent = "New";
+      head.prepend(badge, " ");
+    } else if (!this.student) {
+      head.append(` · ${readLine(note)}`);
+    }
+    const body = document.createElement("p");
+    body.className = "feedback-text";
+    body.textContent = note.text;
+    li.append(head, body);
+    return li;
+  }
+
+  async send() {
+    const text = this.text.value.trim();
+    if (!text) { this.status.textContent = "Write the note first."; return; }
+    this.status.textContent = "Sending…";
+    try {
+      await call("addFeedback", { params: sidParams(this.sid), body: { text } });
+      this.text.value = "";
+      this.status.textContent = "Sent: the student sees it beside their view.";
+      await this.refresh();
+    } catch (err) {
+      this.status.textContent = `Not sent: ${err.message}`; // the text stays in the box
+    }
+  }
+}

@@ -48,6 +48,30 @@ export function attemptsWithFeedback(attempts, n = 3) {
     .sort((a, b) => fresh(b) - fresh(a) || b.started_at - a.started_at).slice(0, n);
 }
 
+/** A note as a list item: who and when (a "New" badge when fresh; when showRead, whether
+ *  the student read it), then its text as text. The report and the live view list them. */
+export function noteItem(note, { fresh = false, showRead = false } = {}) {
+  const li = document.createElement("li");
+  li.dataset.id = String(note.id);
+  const head = document.createElement("p");
+  head.className = "hint";
+  head.textContent = authorLine(note);
+  if (fresh) {
+    li.classList.add("unread");
+    const badge = document.createElement("strong");
+    badge.className = "new-note";
+    badge.textContent = "New";
+    head.prepend(badge, " ");
+  } else if (showRead) {
+    head.append(` · ${readLine(note)}`);
+  }
+  const body = document.createElement("p");
+  body.className = "feedback-text";
+  body.textContent = note.text;
+  li.append(head, body);
+  return li;
+}
+
 export class FeedbackPanel {
   /** root: the #feedback-box section; onCount(sessionId, n, unread) after a note comes or
    *  goes, or the student read them. */
@@ -92,24 +116,10 @@ export class FeedbackPanel {
   }
 
   item(note) {
-    const li = document.createElement("li");
-    li.dataset.id = String(note.id);
-    const head = document.createElement("p");
-    head.className = "hint";
-    head.textContent = authorLine(note);
-    if (this.ownAttempt && note.read_at === null) {
-      li.classList.add("unread");
-      const badge = document.createElement("strong");
-      badge.className = "new-note";
-      badge.textContent = "New";
-      head.prepend(badge, " ");
-    } else if (canWrite(this.auth.role)) {
-      head.append(` · ${readLine(note)}`);
-    }
-    const body = document.createElement("p");
-    body.className = "feedback-text";
-    body.textContent = note.text;
-    li.append(head, body);
+    const li = noteItem(note, {
+      fresh: this.ownAttempt && note.read_at === null, showRead: canWrite(this.auth.role),
+    });
+    const head = li.querySelector(".hint");
     const action = (label, className, onClick) => {
       const button = document.createElement("button");
       button.className = `link no-print ${className}`;

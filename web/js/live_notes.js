@@ -6,7 +6,7 @@
 
 import { call } from "./api.js";
 import { $, sidParams } from "./page.js";
-import { MAX_FEEDBACK, authorLine, canWrite, readLine } from "./feedback.js";
+import { MAX_FEEDBACK, canWrite, noteItem } from "./feedback.js";
 
 export const POLL_MS = 4000;
 export const SHOWN = 3; // the latest notes in the HUD (all of them in the report)
@@ -78,30 +78,8 @@ export class LiveNotes {
     const sig = JSON.stringify(shown.map((n) => [n.id, n.text, n.edited_at, n.read_at, fresh.has(n.id)]));
     if (sig === this.sig) return; // unchanged: no DOM write every round
     this.sig = sig;
-    this.list.replaceChildren(...shown.map((n) => this.item(n, fresh.has(n.id))));
+    this.list.replaceChildren(...shown.map((n) => noteItem(n, { fresh: fresh.has(n.id), showRead: !this.student })));
     this.root.hidden = shown.length === 0 && this.form.hidden;
-  }
-
-  item(note, fresh) {
-    const li = document.createElement("li");
-    li.dataset.id = String(note.id);
-    const head = document.createElement("p");
-    head.className = "hint";
-    head.textContent = authorLine(note);
-    if (fresh) {
-      li.classList.add("unread");
-      const badge = document.createElement("strong");
-      badge.className = "new-note";
-      badge.textContent = "New";
-      head.prepend(badge, " ");
-    } else if (!this.student) {
-      head.append(` · ${readLine(note)}`);
-    }
-    const body = document.createElement("p");
-    body.className = "feedback-text";
-    body.textContent = note.text;
-    li.append(head, body);
-    return li;
   }
 
   async send() {

@@ -10,10 +10,7 @@ transient the bench times on CPU; 60: a calmer stirring phase).
 
 from __future__ import annotations
 
-import importlib
-import shutil
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -23,16 +20,13 @@ import warp as wp
 wp.config.quiet = True
 old_dir, start, steps = Path(sys.argv[1]), int(sys.argv[2] if len(sys.argv) > 2 else 3), int(
     sys.argv[3] if len(sys.argv) > 3 else 15)
-tmp = Path(tempfile.mkdtemp())
-shutil.copytree(old_dir, tmp / "solver_old")
-sys.path.insert(0, str(tmp))
 
 from fillsim.server.bench.reference import WarpExampleSPH  # noqa: E402
 from fillsim.server.solver.builders import paper_scene, paper_tool_path  # noqa: E402
+from solver_copy import old_and_new  # noqa: E402
 
 solvers = {}
-for name in ("solver_old", "fillsim.server.solver"):
-    mod = importlib.import_module(name)
+for name, mod in old_and_new(old_dir).items():
     spec, geo = paper_scene()
     s = mod.BatchedSolver(dt=4e-5, substeps=10, device="cpu")
     sid = s.add_scene(spec)

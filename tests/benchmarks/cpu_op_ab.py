@@ -10,10 +10,7 @@ per-thread cost of the pair work, which is what two threads divide.
 
 from __future__ import annotations
 
-import importlib
-import shutil
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -24,16 +21,13 @@ wp.config.quiet = True
 old_dir = Path(sys.argv[1])
 warmup = int(sys.argv[2]) if len(sys.argv) > 2 else 4000
 samples = int(sys.argv[3]) if len(sys.argv) > 3 else 40
-tmp = Path(tempfile.mkdtemp())
-shutil.copytree(old_dir, tmp / "solver_old")
-sys.path.insert(0, str(tmp))
 
 from fillsim.server.bench.profile import LABELS  # noqa: E402
 from fillsim.server.solver.builders import paper_scene, paper_tool_path  # noqa: E402
+from solver_copy import old_and_new  # noqa: E402
 
 solvers = {}
-for name in ("solver_old", "fillsim.server.solver"):
-    mod = importlib.import_module(name)
+for name, mod in old_and_new(old_dir).items():
     spec, geo = paper_scene()
     s = mod.BatchedSolver(dt=4e-5, substeps=1, device="cpu", cpu_threads=1)
     sid = s.add_scene(spec)

@@ -36,6 +36,15 @@ def login(page, base_url: str, username: str) -> None:
     page.click("#login-button")
 
 
+def tutor_page(browser, lab, path: str):
+    """A new page logged in as the tutor (landing on the dashboard), then at `path`."""
+    page = new_page(browser, [])
+    login(page, lab.base_url, "tutor")
+    page.wait_for_url("**/tutor.html*")
+    page.goto(f"{lab.base_url}{path}")
+    return page
+
+
 def start_exercise(page, base_url: str, username: str, exercise: str = "box_practice") -> None:
     """Log in as a student and start an attempt (or land on the live one)."""
     login(page, base_url, username)
@@ -225,10 +234,7 @@ def test_a_watching_tutors_note_reaches_the_live_student(lab, browser, student_p
     student read it; it is the attempt's feedback, kept for its report."""
     sid = student_page.evaluate("window.__fillsim.sessionId")
     assert student_page.is_hidden("#live-notes")  # no notes yet, and no box for a student
-    page = new_page(browser, [])
-    login(page, lab.base_url, "tutor")
-    page.wait_for_url("**/tutor.html*")
-    page.goto(f"{lab.base_url}/student.html?session={sid}")
+    page = tutor_page(browser, lab, f"/student.html?session={sid}")
     page.wait_for_selector("#live-note-form:not([hidden])", timeout=30_000)
     page.click("#live-note-send")  # nothing written yet: said so, nothing sent
     page.wait_for_function("document.querySelector('#live-note-status').textContent"
@@ -298,10 +304,7 @@ def test_tutor_feedback_reaches_the_students_report(lab, browser, student_page, 
         sid = [a for a in c.get("/api/sessions").json()
                if a["status"] not in ("running", "paused")][-1]["session_id"]
     note = "Good margins.\nCondense the <b>second</b> increment harder."
-    page = new_page(browser, [])
-    login(page, lab.base_url, "tutor")
-    page.wait_for_url("**/tutor.html*")
-    page.goto(f"{lab.base_url}/report.html?student={lab.ids['student']}&session={sid}")
+    page = tutor_page(browser, lab, f"/report.html?student={lab.ids['student']}&session={sid}")
     page.wait_for_selector("#feedback-form:not([hidden])", timeout=30_000)
     page.click("#feedback-add")  # nothing written yet: said so, nothing saved
     page.wait_for_function("document.querySelector('#feedback-status').textContent"
@@ -358,10 +361,7 @@ def test_tutor_feedback_reaches_the_students_report(lab, browser, student_page, 
     assert student.text_content("#feedback-notice-title") == "Feedback from your tutors"
     assert student.text_content("#feedback-attempts a").endswith("box_practice: 1 note")
     # and the tutor sees that the student read it
-    page = new_page(browser, [])
-    login(page, lab.base_url, "tutor")
-    page.wait_for_url("**/tutor.html*")
-    page.goto(f"{lab.base_url}/report.html?student={lab.ids['student']}&session={sid}")
+    page = tutor_page(browser, lab, f"/report.html?student={lab.ids['student']}&session={sid}")
     page.wait_for_selector("#feedback-list li", timeout=30_000)
     assert "read by the student " in page.text_content("#feedback-list li .hint")
     assert "not read" not in page.text_content("#feedback-list li .hint")

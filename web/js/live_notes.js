@@ -65,8 +65,8 @@ export class LiveNotes {
       return; // the HUD's connection line tells of a lost server; next round again
     }
     this.render(notes);
-    if (this.student && notes.some((n) => n.read_at === null)) {
-      // shown now: read (marked new until the next round)
+    // shown on a visible page: read (still marked new here for NEW_FOR_MS)
+    if (this.student && document.visibilityState === "visible" && notes.some((n) => n.read_at === null)) {
       await call("readFeedback", { params: sidParams(this.sid) }).catch(() => {});
     }
   }

@@ -10,7 +10,8 @@
 #   (EXP_COMMIT=<label>), if carried, e.g. `mkdir .expsrv && git archive HEAD server | tar
 #   -x -C .expsrv && (cd .expsrv && patch -p1 < ../tests/benchmarks/experiments/X.patch)`;
 #   bench variants
-#   (list skin 0.05 and 0.2, 32-lane passes at batch32); a load run of
+#   (list skin 0.05 and 0.2, 32-lane passes at batch32); the one-block-per-scene probe
+#   (tests/benchmarks/experiments/block_step_probe.py); a load run of
 #   CLIENTS clients that ends inside the call (what is left, up to 300 s of clients).
 # The full 32 x 600 s load run needs two calls of its own: gpu_load.sh start, then wait.
 # carry: [".gpu/warp.part01", ".whl", ".basesrv"] (and ".expsrv" for an experiment)
@@ -32,6 +33,11 @@ print('conditional sort node:', getattr(s, '_conditional_sort', 'n/a (before v10
 " 2>&1 | grep -v "^Module" | tail -3 | tee "$OUT/conditional.log"
 room 70 && FILLSIM_SOLVER_DEVICE=cuda timeout 60 python3 -m pytest -q -p no:cacheprovider \
   tests/solver 2>&1 | tee "$OUT/gpu_tests.log" | tail -2
+# the one-block-per-scene shape (experiments/block_step_probe.py): whole steps in one launch
+room 120 && PYTHONPATH="/tmp/wpx:$PWD" timeout 100 sh -c 'python3 \
+  tests/benchmarks/experiments/block_step_probe.py --device cuda --check &&
+  python3 tests/benchmarks/experiments/block_step_probe.py --device cuda --scenes 1,32' 2>&1 |
+  grep -v "^Module" | tee "$OUT/block_probe.log" | tail -4
 room 80 && timeout 75 python3 -m fillsim.server.bench.profile --device cuda --cases paper,batch32 \
   2>&1 | grep -v "^Module" | tee "$OUT/profile.log" | tail -40
 # bench_copy DIR TAG COMMIT: the same cases with another solver copy (DIR/server), on

@@ -1,0 +1,278 @@
+"""Probe of a different shape of work for small scenes: one thread block per scene runs
+whole steps (all substeps) inside one kernel launch, the phases parted by block barriers.
+
+usage: python tests/benchmarks/experiments/block_step_probe.py [--device cuda] [--scenes 1,32]
+       [--check]
+
+Why: the solver's paper step is bound by launch latency, not work (docs/solver-performance.md:
+~8 dependent kernels a substep, 2-3 us each in a CUDA graph, so ~30 us a substep however
+fast each kernel is, against the 33 us of the 30 000 steps/s target). A paper-sized scene
+(~3 000 particles, ~40 list entries each) is ~0.2 M pair visits a substep, a few us of one
+SM's time; 32 such scenes are 32 blocks on 132 SMs. If the whole substep sequence runs
+inside one block, the launch latency is paid once per step of 10 substeps.
+
+What it runs: Mueller et al. 2003 forces as Warp's example does (poly6 density, spiky
+pressure, viscosity, gravity, a box), clamped-repulsive pressure as the paper, Verlet lists
+rebuilt in the block by a brute-force scan (slot order: deterministic, no atomics) when a
+particle moved half a skin, semi-implicit Euler. No adhesion, bonds or tool: the question
+is what the shape costs, not the model. Prints steps/s per scene for each scene count and,
+in the same run, Warp's example at the same N (`fillsim.server.bench.reference`).
+
+--check (any device): the first substep's density and acceleration against a numpy brute
+force over all pairs, and no NaN after 200 steps.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import numpy as np
+import warp as wp
+
+BLOCK = 256  # threads per scene's block on CUDA (Warp's CPU blocks are one lane)
+MAX_NBR = 64
+SKIN = 0.1  # list radius (1 + SKIN) h; rebuilt once a particle moved SKIN h / 2
+
+H = 1.0e-3  # smoothing radius, m
+SPACING = 0.5 * H
+REST = 1000.0  # kg/m^3
+K_P = 20.0  # Pa per kg/m^3
+MU = 0.1  # Pa s
+DT = 4.0e-5  # s
+SUBSTEPS = 10
+LATTICE = (14, 14, 15)  # 2 940 particles: the paper scene's count
+
+
+@wp.func
+def block_sync() -> int:
+    # A reduction over the block is a barrier (Warp has no bare one): every thread waits
+    # for the others' writes before the next phase reads them.
+    return wp.tile_sum(wp.tile(1))[0]
+
+
+@wp.func
+def poly6(r2: float, h2: float, c: float) -> float:
+    w = wp.max(h2 - r2, 0.0)
+    return c * w * w * w
+
+
+@wp.kernel
+def block_steps(
+    x: wp.array2d[wp.vec3],
+    v: wp.array2d[wp.vec3],
+    a: wp.array2d[wp.vec3],
+    rho: wp.array2d[float],
+    pressure: wp.array2d[float],
+    x_built: wp.array2d[wp.vec3],
+    nbr: wp.array3d[wp.int32],
+    nnbr: wp.array2d[wp.int32],
+    built: wp.array[wp.int32],
+    rebuilds: wp.array[wp.int32],
+    n: int,
+    substeps: int,
+    dt: float,
+    h: float,
+    mass: float,
+    rest: float,
+    k_p: float,
+    mu: float,
+    lo: wp.vec3,
+    hi: wp.vec3,
+):
+    s, lane = wp.tid()
+    bd = wp.block_dim()
+    h2 = h * h
+    r2_list = (1.0 + SKIN) * (1.0 + SKIN) * h2
+    half_skin2 = (0.5 * SKIN * h) * (0.5 * SKIN * h)
+    c_poly6 = 315.0 / (64.0 * wp.pi * wp.pow(h, 9.0))
+    c_spiky = 45.0 / (wp.pi * wp.pow(h, 6.0))
+    gravity = wp.vec3(0.0, 0.0, -9.81)
+    for _step in range(substeps):
+        # lists: rebuilt when a particle left half a skin (a uniform decision: a reduction)
+        moved = float(0.0)
+        for i in range(lane, n, bd):
+            d = x[s, i] - x_built[s, i]
+            moved = wp.max(moved, wp.dot(d, d))
+        worst = wp.tile_max(wp.tile(moved))[0]
+        if worst > half_skin2 or built[s] == 0:
+            for i in range(lane, n, bd):
+                xi = x[s, i]
+                c = int(0)
+                for j in range(n):
+                    d = xi - x[s, j]
+                    if j != i and wp.dot(d, d) < r2_list:
+                        if c < MAX_NBR:
+                            nbr[s, i, c] = j
+                        c += 1
+                nnbr[s, i] = wp.min(c, MAX_NBR)
+            block_sync()  # every list from the same positions before they move on
+            for i in range(lane, n, bd):
+                x_built[s, i] = x[s, i]
+            if lane == 0:
+                built[s] = 1
+                rebuilds[s] = rebuilds[s] + 1
+        block_sync()
+        # density (eqn 6) and repulsive-only pressure
+        for i in range(lane, n, bd):
+            xi = x[s, i]
+            r_sum = poly6(0.0, h2, c_poly6)
+            for k in range(nnbr[s, i]):
+                d = xi - x[s, nbr[s, i, k]]
+                r_sum += poly6(wp.dot(d, d), h2, c_poly6)
+            rho[s, i] = mass * r_sum
+            pressure[s, i] = wp.max(k_p * (mass * r_sum - rest), 0.0)
+        block_sync()
+        # pressure (eqn 5) and viscosity (eqn 4) force densities, then a = f / rho + g
+        for i in range(lane, n, bd):
+            xi = x[s, i]
+            vi = v[s, i]
+            pi = pressure[s, i]
+            f = wp.vec3(0.0)
+            for k in range(nnbr[s, i]):
+                j = nbr[s, i, k]
+                d = xi - x[s, j]
+                r2 = wp.dot(d, d)
+                r = wp.sqrt(r2)
+                hr = wp.max(h - r, 0.0)
+                vol_j = mass / rho[s, j]
+                e = d * (1.0 / wp.max(r, 1.0e-12))
+                f += (0.5 * (pi + pressure[s, j]) * vol_j * c_spiky * hr * hr) * e
+                f += (mu * vol_j * c_spiky * hr) * (v[s, j] - vi)
+            a[s, i] = f / rho[s, i] + gravity
+        block_sync()
+        # semi-implicit Euler inside the box (velocity into a wall dropped)
+        for i in range(lane, n, bd):
+            vi = v[s, i] + dt * a[s, i]
+            xi = x[s, i] + dt * vi
+            for c in range(3):
+                if xi[c] < lo[c]:
+                    xi[c] = lo[c]
+                    vi[c] = wp.max(vi[c], 0.0)
+                if xi[c] > hi[c]:
+                    xi[c] = hi[c]
+                    vi[c] = wp.min(vi[c], 0.0)
+            v[s, i] = vi
+            x[s, i] = xi
+        block_sync()
+
+
+class BlockProbe:
+    """`scenes` copies of a settled-lattice scene, stepped by one launch per step."""
+
+    def __init__(self, scenes: int, device: str) -> None:
+        self.device = wp.get_device(device)
+        nx, ny, nz = LATTICE
+        grid = np.stack(np.meshgrid(*[np.arange(k) for k in LATTICE], indexing="ij"), -1)
+        pos = (grid.reshape(-1, 3) + 0.5) * SPACING
+        self.n = len(pos)
+        self.mass = REST * SPACING**3
+        self.lo = wp.vec3(0.0, 0.0, 0.0)
+        self.hi = wp.vec3(nx * SPACING, ny * SPACING, 2.0 * nz * SPACING)
+        shape = (scenes, self.n)
+        with wp.ScopedDevice(self.device):
+            self.x = wp.array(np.broadcast_to(pos, (*shape, 3)).astype(np.float32),
+                              dtype=wp.vec3)
+            self.v = wp.zeros(shape, dtype=wp.vec3)
+            self.a = wp.zeros(shape, dtype=wp.vec3)
+            self.rho = wp.zeros(shape, dtype=float)
+            self.pressure = wp.zeros(shape, dtype=float)
+            self.x_built = wp.zeros(shape, dtype=wp.vec3)
+            self.nbr = wp.zeros((*shape, MAX_NBR), dtype=wp.int32)
+            self.nnbr = wp.zeros(shape, dtype=wp.int32)
+            self.built = wp.zeros(scenes, dtype=wp.int32)
+            self.rebuilds = wp.zeros(scenes, dtype=wp.int32)
+        self.scenes = scenes
+
+    def step(self, substeps: int = SUBSTEPS) -> None:
+        wp.launch_tiled(block_steps, dim=[self.scenes], block_dim=BLOCK, device=self.device,
+                        inputs=[self.x, self.v, self.a, self.rho, self.pressure, self.x_built,
+                                self.nbr, self.nnbr, self.built, self.rebuilds, self.n,
+                                substeps, DT, H, self.mass, REST, K_P, MU, self.lo, self.hi])
+
+
+def numpy_first_substep(pos: np.ndarray, mass: float) -> tuple[np.ndarray, np.ndarray]:
+    """Density and acceleration of a resting scene by brute force over all pairs (float64)."""
+    d = pos[:, None, :] - pos[None, :, :]
+    r2 = (d**2).sum(-1)
+    c6 = 315.0 / (64.0 * math.pi * H**9)
+    rho = mass * (c6 * np.maximum(H * H - r2, 0.0) ** 3).sum(1)
+    p = np.maximum(K_P * (rho - REST), 0.0)
+    r = np.sqrt(r2)
+    np.fill_diagonal(r, np.inf)
+    hr = np.maximum(H - r, 0.0)
+    cs = 45.0 / (math.pi * H**6)
+    e = d / r[..., None]
+    mag = 0.5 * (p[:, None] + p[None, :]) * (mass / rho[None, :]) * cs * hr * hr
+    acc = (mag[..., None] * e).sum(1) / rho[:, None] + np.array([0.0, 0.0, -9.81])
+    return rho, acc
+
+
+def check(device: str) -> None:
+    probe = BlockProbe(2, device)
+    pos = probe.x.numpy()[0].astype(np.float64)
+    probe.step(1)
+    rho_ref, acc_ref = numpy_first_substep(pos, probe.mass)
+    rho = probe.rho.numpy().copy()  # on the CPU a view of the live array
+    acc = probe.a.numpy().copy()
+    assert np.allclose(rho[0], rho_ref, rtol=1e-4), np.abs(rho[0] / rho_ref - 1).max()
+    scale = np.abs(acc_ref).max()
+    assert np.abs(acc[0] - acc_ref).max() <= 1e-3 * scale, np.abs(acc[0] - acc_ref).max()
+    assert np.array_equal(probe.x.numpy()[0], probe.x.numpy()[1]), "scenes differ"
+    for _ in range(200):
+        probe.step()
+    x = probe.x.numpy()
+    assert np.isfinite(x).all(), "blew up"
+    print(f"check on {device}: density and acceleration match numpy (max density error "
+          f"{np.abs(rho[0] / rho_ref - 1).max():.1e}); 2 000 substeps finite, "
+          f"{int(probe.rebuilds.numpy()[0])} list rebuilds, both scenes identical: "
+          f"{np.array_equal(x[0], x[1])}")
+
+
+def timed(fn, device, calls: int, samples: int) -> float:
+    """Median seconds of one call over `samples` batches of `calls`."""
+    out = []
+    for _ in range(samples):
+        wp.synchronize_device(device)
+        t0 = time.perf_counter()
+        for _ in range(calls):
+            fn()
+        wp.synchronize_device(device)
+        out.append((time.perf_counter() - t0) / calls)
+    return float(np.median(out))
+
+
+def main() -> None:
+    p = argparse.ArgumentParser()
+    p.add_argument("--device", default=None)
+    p.add_argument("--scenes", default="1,32")
+    p.add_argument("--check", action="store_true")
+    args = p.parse_args()
+    wp.config.quiet = True
+    wp.init()
+    device = wp.get_device(args.device)
+    if args.check:
+        check(device.alias)
+        return
+    from fillsim.server.bench.reference import WarpExampleSPH  # noqa: PLC0415
+
+    calls = 50 if device.is_cuda else 2
+    for scenes in (int(k) for k in args.scenes.split(",")):
+        probe = BlockProbe(scenes, device.alias)
+        for _ in range(40):  # compile, first lists, settle the start
+            probe.step()
+        sec = timed(probe.step, device, calls, 9)
+        line = (f"block probe {scenes} x {probe.n} on {device.name}: "
+                f"{SUBSTEPS / sec:9.0f} steps/s per scene")
+        if scenes == 1:
+            ex = WarpExampleSPH(probe.n, SUBSTEPS, device.alias)
+            for _ in range(40):
+                ex.step()
+            ex_sec = timed(ex.step, device, calls, 9)
+            line += f"; Warp's example {SUBSTEPS / ex_sec:9.0f} ({ex_sec / sec:.2f}x)"
+        print(line, f"; list rebuilds {int(probe.rebuilds.numpy().max())}", flush=True)
+
+
+if __name__ == "__main__":
+    main()

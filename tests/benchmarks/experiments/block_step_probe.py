@@ -1,3 +1,4 @@
+# ruff: noqa: UP018  (Warp needs int(0)/float(0.0) to declare loop-mutable locals)
 """Probe of a different shape of work for small scenes: one thread block per scene runs
 whole steps (all substeps) inside one kernel launch, the phases parted by block barriers.
 

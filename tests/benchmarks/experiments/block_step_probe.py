@@ -26,11 +26,11 @@ force over all pairs, and no NaN after 200 steps.
 from __future__ import annotations
 
 import argparse
-import math
 import time
 
 import numpy as np
 import warp as wp
+from fillsim.server.solver.constants import poly6_constant, spiky_gradient_constant
 
 BLOCK = 256  # threads per scene's block on CUDA (Warp's CPU blocks are one lane)
 MAX_NBR = 64
@@ -79,6 +79,8 @@ def block_steps(
     rest: float,
     k_p: float,
     mu: float,
+    c_poly6: float,
+    c_spiky: float,
     lo: wp.vec3,
     hi: wp.vec3,
 ):
@@ -87,8 +89,6 @@ def block_steps(
     h2 = h * h
     r2_list = (1.0 + SKIN) * (1.0 + SKIN) * h2
     half_skin2 = (0.5 * SKIN * h) * (0.5 * SKIN * h)
-    c_poly6 = 315.0 / (64.0 * wp.pi * wp.pow(h, 9.0))
-    c_spiky = 45.0 / (wp.pi * wp.pow(h, 6.0))
     gravity = wp.vec3(0.0, 0.0, -9.81)
     for _step in range(substeps):
         # lists: rebuilt when a particle left half a skin (a uniform decision: a reduction)
@@ -140,6 +140,7 @@ def block_steps(
                 vol_j = mass / rho[s, j]
                 e = d * (1.0 / wp.max(r, 1.0e-12))
                 f += (0.5 * (pi + pressure[s, j]) * vol_j * c_spiky * hr * hr) * e
+                # viscosity Laplacian constant = the spiky gradient's in 3-D (constants.py)
                 f += (mu * vol_j * c_spiky * hr) * (v[s, j] - vi)
             a[s, i] = f / rho[s, i] + gravity
         block_sync()
@@ -190,20 +191,21 @@ class BlockProbe:
         wp.launch_tiled(block_steps, dim=[self.scenes], block_dim=BLOCK, device=self.device,
                         inputs=[self.x, self.v, self.a, self.rho, self.pressure, self.x_built,
                                 self.nbr, self.nnbr, self.built, self.rebuilds, self.n,
-                                substeps, DT, H, self.mass, REST, K_P, MU, self.lo, self.hi])
+                                substeps, DT, H, self.mass, REST, K_P, MU, poly6_constant(H),
+                                spiky_gradient_constant(H), self.lo, self.hi])
 
 
 def numpy_first_substep(pos: np.ndarray, mass: float) -> tuple[np.ndarray, np.ndarray]:
     """Density and acceleration of a resting scene by brute force over all pairs (float64)."""
     d = pos[:, None, :] - pos[None, :, :]
     r2 = (d**2).sum(-1)
-    c6 = 315.0 / (64.0 * math.pi * H**9)
+    c6 = poly6_constant(H)
     rho = mass * (c6 * np.maximum(H * H - r2, 0.0) ** 3).sum(1)
     p = np.maximum(K_P * (rho - REST), 0.0)
     r = np.sqrt(r2)
     np.fill_diagonal(r, np.inf)
     hr = np.maximum(H - r, 0.0)
-    cs = 45.0 / (math.pi * H**6)
+    cs = spiky_gradient_constant(H)
     e = d / r[..., None]
     mag = 0.5 * (p[:, None] + p[None, :]) * (mass / rho[None, :]) * cs * hr * hr
     acc = (mag[..., None] * e).sum(1) / rho[:, None] + np.array([0.0, 0.0, -9.81])

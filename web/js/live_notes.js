@@ -37,12 +37,16 @@ export class LiveNotes {
     this.firstShown = new Map(); // note id -> when this view first showed it unread
   }
 
-  /** Marked new: unread, or first shown unread here less than NEW_FOR_MS ago. */
-  isNew(note, now = Date.now()) {
+  /** Marked new: unread and not yet seen on a visible page here, or first seen so less
+   *  than NEW_FOR_MS ago. */
+  isNew(note, now = Date.now(), visible = true) {
     if (!this.student) return false;
-    if (note.read_at === null && !this.firstShown.has(note.id)) this.firstShown.set(note.id, now);
-    const since = this.firstShown.get(note.id);
-    return since !== undefined && now - since < NEW_FOR_MS;
+    if (!this.firstShown.has(note.id)) {
+      if (note.read_at !== null) return false; // read before this view opened
+      if (!visible) return true; // not seen yet: its clock starts once the page shows
+      this.firstShown.set(note.id, now);
+    }
+    return now - this.firstShown.get(note.id) < NEW_FOR_MS;
   }
 
   start() {
@@ -74,7 +78,8 @@ export class LiveNotes {
   render(notes) {
     const shown = latestNotes(notes);
     const now = Date.now();
-    const fresh = new Set(shown.filter((n) => this.isNew(n, now)).map((n) => n.id));
+    const visible = document.visibilityState === "visible";
+    const fresh = new Set(shown.filter((n) => this.isNew(n, now, visible)).map((n) => n.id));
     const sig = JSON.stringify(shown.map((n) => [n.id, n.text, n.edited_at, n.read_at, fresh.has(n.id)]));
     if (sig === this.sig) return; // unchanged: no DOM write every round
     this.sig = sig;

@@ -28,3 +28,12 @@ test("a note read before this view opened is not new; nothing is new to a tutor"
   assert.equal(view(true).isNew({ id: 8, read_at: 1.8e9 }, 5), false);
   assert.equal(view(false).isNew({ id: 9, read_at: null }, 5), false);
 });
+
+test("a note shown on a hidden page stays new until the page shows, then for a while", () => {
+  const v = view(true);
+  const note = { id: 10, read_at: null };
+  assert.equal(v.isNew(note, 1000, false), true);
+  assert.equal(v.isNew(note, 1000 + 10 * NEW_FOR_MS, false), true); // still unseen
+  assert.equal(v.isNew(note, 2000 + 10 * NEW_FOR_MS, true), true); // seen: its clock starts
+  assert.equal(v.isNew({ ...note, read_at: 1.8e9 }, 2000 + 11 * NEW_FOR_MS, true), false);
+});

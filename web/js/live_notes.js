@@ -5,6 +5,7 @@
 // (feedback.js, /api/sessions/{id}/feedback): they stay in its progress report.
 
 import { call } from "./api.js";
+import { loadAuth } from "./auth.js";
 import { $, sidParams } from "./page.js";
 import { MAX_FEEDBACK, canWrite, noteItem } from "./feedback.js";
 
@@ -62,6 +63,9 @@ export class LiveNotes {
   }
 
   async refresh() {
+    // A login that ran out is the page's to handle (its timer sends the user to log in
+    // again, or the next action does): a background round asks nothing without one.
+    if (!loadAuth()) return;
     let notes;
     try {
       notes = await call("feedback", { params: sidParams(this.sid) });

@@ -22,7 +22,6 @@ export class LiveNotes {
   /** root: the #live-notes section; student: the viewer is the attempt's student. */
   constructor(root, auth, sessionId, { student }) {
     this.root = root;
-    this.auth = auth;
     this.sid = sessionId;
     this.student = student;
     this.list = $("#live-note-list", root);

@@ -66,7 +66,7 @@ def attempt_public(row: sa.Row, scores: dict | None = None,
     )
 
 
-def _feedback_count(conn: sa.Connection, row: sa.Row) -> NoteCount | None:
+def _notes_of(conn: sa.Connection, row: sa.Row) -> NoteCount | None:
     return feedback_queries.counts(conn, [row.id]).get(row.id)
 
 
@@ -194,7 +194,7 @@ def read_session(session_id: SessionIdPath, conn: SessionDep, user: CurrentUser,
     row = visible_attempt(conn, user, session_id)
     score_row = attempt_queries.scores_of(conn, row.id)
     state = SessionState(attempt=attempt_public(row, score_row.data if score_row else None,
-                                                _feedback_count(conn, row)),
+                                                _notes_of(conn, row)),
                          live=_live_state(hub, session_id))
     live = hub.registry.get(session_id)
     if live is not None:
@@ -351,7 +351,7 @@ def read_series(session_id: SessionIdPath, conn: SessionDep, user: CurrentUser) 
     score = attempt_queries.scores_of(conn, row.id)
     events = [EventPublic(**e._mapping) for e in reports.events_of(conn, row.id)]
     return AttemptSeries(attempt=attempt_public(row, score.data if score else None,
-                                                _feedback_count(conn, row)),
+                                                _notes_of(conn, row)),
                          samples=_series(conn, row), events=events)
 
 

@@ -36,8 +36,9 @@ room 70 && FILLSIM_SOLVER_DEVICE=cuda timeout 60 python3 -m pytest -q -p no:cach
 # the one-block-per-scene shape (experiments/block_step_probe.py): whole steps in one launch
 room 120 && PYTHONPATH="/tmp/wpx:$PWD" timeout 100 sh -c 'python3 \
   tests/benchmarks/experiments/block_step_probe.py --device cuda --check &&
-  python3 tests/benchmarks/experiments/block_step_probe.py --device cuda --scenes 1,32' 2>&1 |
-  grep -v "^Module" | tee "$OUT/block_probe.log" | tail -4
+  python3 tests/benchmarks/experiments/block_step_probe.py --device cuda --scenes 1,32 \
+  --blocks 1,4 --threads 256,1024' 2>&1 |
+  grep -v "^Module" | tee "$OUT/block_probe.log" | tail -9
 room 80 && timeout 75 python3 -m fillsim.server.bench.profile --device cuda --cases paper,batch32 \
   2>&1 | grep -v "^Module" | tee "$OUT/profile.log" | tail -40
 # bench_copy DIR TAG COMMIT: the same cases with another solver copy (DIR/server), on

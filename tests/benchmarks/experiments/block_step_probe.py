@@ -3,7 +3,7 @@
 whole steps (all substeps) inside one kernel launch, the phases parted by block barriers.
 
 usage: python tests/benchmarks/experiments/block_step_probe.py [--device cuda] [--scenes 1,32]
-       [--check]
+       [--blocks 1,4] [--threads 256,1024] [--check]
 
 Why: the solver's paper step is bound by launch latency, not work (docs/solver-performance.md:
 ~8 dependent kernels a substep, 2-3 us each in a CUDA graph, so ~30 us a substep however
@@ -19,8 +19,16 @@ particle moved half a skin, semi-implicit Euler. No adhesion, bonds or tool: the
 is what the shape costs, not the model. Prints steps/s per scene for each scene count and,
 in the same run, Warp's example at the same N (`fillsim.server.bench.reference`).
 
+One block's SM may be too little for one paper scene (~5 MFLOP a substep: ~10 us of one
+SM at peak), so `--blocks B` gives each scene B blocks that meet at a scene barrier in
+global memory (arrival count and a sense flag, thread fences); all B x scenes blocks must
+be resident at once, so B x scenes <= the SM count (checked). Every particle's sums are
+still taken by one thread in list order, so B does not change a bit of the result.
+`--threads` sets the block size.
+
 --check (any device): the first substep's density and acceleration against a numpy brute
-force over all pairs, and no NaN after 200 steps.
+force over all pairs, and no NaN after 200 steps; on CUDA also the same bits with 4 blocks
+a scene as with one.
 """
 
 from __future__ import annotations
@@ -32,7 +40,7 @@ import numpy as np
 import warp as wp
 from fillsim.server.solver.constants import poly6_constant, spiky_gradient_constant
 
-BLOCK = 256  # threads per scene's block on CUDA (Warp's CPU blocks are one lane)
+THREADS = 256  # threads per block on CUDA by default (Warp's CPU blocks are one lane)
 MAX_NBR = 64
 SKIN = 0.1  # list radius (1 + SKIN) h; rebuilt once a particle moved SKIN h / 2
 
@@ -46,11 +54,31 @@ SUBSTEPS = 10
 LATTICE = (14, 14, 15)  # 2 940 particles: the paper scene's count
 
 
-@wp.func
-def block_sync() -> int:
-    # A reduction over the block is a barrier (Warp has no bare one): every thread waits
-    # for the others' writes before the next phase reads them.
-    return wp.tile_sum(wp.tile(1))[0]
+@wp.func_native("""
+#if defined(__CUDA_ARCH__)
+__syncthreads();
+if (threadIdx.x == 0 && blocks > 1) {
+    __threadfence();  // this block's writes visible before it counts as arrived
+    if (atomicAdd(&arrived.data[s], 1) == blocks - 1) {
+        atomicExch(&arrived.data[s], 0);
+        __threadfence();
+        atomicExch(&sense.data[s], 1 - phase);
+    } else {
+        while (atomicAdd(&sense.data[s], 0) == phase) {}
+    }
+    __threadfence();
+}
+__syncthreads();
+#endif
+return 1 - phase;
+""")
+def scene_barrier(
+    arrived: wp.array[wp.int32], sense: wp.array[wp.int32], s: int, blocks: int, phase: int
+) -> int:
+    """Every thread of the scene's `blocks` blocks waits here for the others' writes; returns
+    the next phase (a CPU block is one lane, and CPU scenes have one block: nothing to wait
+    for)."""
+    ...
 
 
 @wp.func
@@ -71,6 +99,10 @@ def block_steps(
     nnbr: wp.array2d[wp.int32],
     built: wp.array[wp.int32],
     rebuilds: wp.array[wp.int32],
+    partial: wp.array2d[float],
+    arrived: wp.array[wp.int32],
+    sense: wp.array[wp.int32],
+    blocks: int,
     n: int,
     substeps: int,
     dt: float,
@@ -84,8 +116,13 @@ def block_steps(
     lo: wp.vec3,
     hi: wp.vec3,
 ):
-    s, lane = wp.tid()
-    bd = wp.block_dim()
+    g, lane = wp.tid()
+    s = g // blocks
+    b = g % blocks
+    first = b * wp.block_dim() + lane  # this thread's first slot, then every `bd` slots
+    bd = blocks * wp.block_dim()
+    phase = int(0)
+    phase += sense[s]  # no block can flip it before this one arrives at the first barrier
     h2 = h * h
     r2_list = (1.0 + SKIN) * (1.0 + SKIN) * h2
     half_skin2 = (0.5 * SKIN * h) * (0.5 * SKIN * h)
@@ -93,12 +130,20 @@ def block_steps(
     for _step in range(substeps):
         # lists: rebuilt when a particle left half a skin (a uniform decision: a reduction)
         moved = float(0.0)
-        for i in range(lane, n, bd):
+        for i in range(first, n, bd):
             d = x[s, i] - x_built[s, i]
             moved = wp.max(moved, wp.dot(d, d))
-        worst = wp.tile_max(wp.tile(moved))[0]
-        if worst > half_skin2 or built[s] == 0:
-            for i in range(lane, n, bd):
+        block_worst = wp.tile_max(wp.tile(moved))[0]
+        if lane == 0:
+            partial[s, b] = block_worst
+        phase = scene_barrier(arrived, sense, s, blocks, phase)
+        worst = float(0.0)
+        for k in range(blocks):
+            worst = wp.max(worst, partial[s, k])
+        rebuild = worst > half_skin2 or built[s] == 0
+        phase = scene_barrier(arrived, sense, s, blocks, phase)  # built[s] read by all
+        if rebuild:
+            for i in range(first, n, bd):
                 xi = x[s, i]
                 c = int(0)
                 for j in range(n):
@@ -108,15 +153,16 @@ def block_steps(
                             nbr[s, i, c] = j
                         c += 1
                 nnbr[s, i] = wp.min(c, MAX_NBR)
-            block_sync()  # every list from the same positions before they move on
-            for i in range(lane, n, bd):
+            # every list from the same positions before they move on
+            phase = scene_barrier(arrived, sense, s, blocks, phase)
+            for i in range(first, n, bd):
                 x_built[s, i] = x[s, i]
-            if lane == 0:
+            if first == 0:
                 built[s] = 1
                 rebuilds[s] = rebuilds[s] + 1
-        block_sync()
+        phase = scene_barrier(arrived, sense, s, blocks, phase)
         # density (eqn 6) and repulsive-only pressure
-        for i in range(lane, n, bd):
+        for i in range(first, n, bd):
             xi = x[s, i]
             r_sum = poly6(0.0, h2, c_poly6)
             for k in range(nnbr[s, i]):
@@ -124,9 +170,9 @@ def block_steps(
                 r_sum += poly6(wp.dot(d, d), h2, c_poly6)
             rho[s, i] = mass * r_sum
             pressure[s, i] = wp.max(k_p * (mass * r_sum - rest), 0.0)
-        block_sync()
+        phase = scene_barrier(arrived, sense, s, blocks, phase)
         # pressure (eqn 5) and viscosity (eqn 4) force densities, then a = f / rho + g
-        for i in range(lane, n, bd):
+        for i in range(first, n, bd):
             xi = x[s, i]
             vi = v[s, i]
             pi = pressure[s, i]
@@ -143,9 +189,9 @@ def block_steps(
                 # viscosity Laplacian constant = the spiky gradient's in 3-D (constants.py)
                 f += (mu * vol_j * c_spiky * hr) * (v[s, j] - vi)
             a[s, i] = f / rho[s, i] + gravity
-        block_sync()
+        phase = scene_barrier(arrived, sense, s, blocks, phase)
         # semi-implicit Euler inside the box (velocity into a wall dropped)
-        for i in range(lane, n, bd):
+        for i in range(first, n, bd):
             vi = v[s, i] + dt * a[s, i]
             xi = x[s, i] + dt * vi
             for c in range(3):
@@ -157,14 +203,23 @@ def block_steps(
                     vi[c] = wp.min(vi[c], 0.0)
             v[s, i] = vi
             x[s, i] = xi
-        block_sync()
+        phase = scene_barrier(arrived, sense, s, blocks, phase)
 
 
 class BlockProbe:
-    """`scenes` copies of a settled-lattice scene, stepped by one launch per step."""
+    """`scenes` copies of a settled-lattice scene, stepped by one launch per step, `blocks`
+    blocks of `threads` threads a scene."""
 
-    def __init__(self, scenes: int, device: str) -> None:
+    def __init__(self, scenes: int, device: str, blocks: int = 1, threads: int = THREADS) -> None:
         self.device = wp.get_device(device)
+        if blocks > 1 and not self.device.is_cuda:
+            raise ValueError("several blocks a scene need CUDA (CPU blocks run one by one)")
+        if blocks > 1 and scenes * blocks > self.device.sm_count:
+            raise ValueError(
+                f"{scenes} x {blocks} blocks cannot all be resident on "
+                f"{self.device.sm_count} SMs: a scene barrier would deadlock"
+            )
+        self.blocks, self.threads = blocks, threads
         nx, ny, nz = LATTICE
         grid = np.stack(np.meshgrid(*[np.arange(k) for k in LATTICE], indexing="ij"), -1)
         pos = (grid.reshape(-1, 3) + 0.5) * SPACING
@@ -174,8 +229,7 @@ class BlockProbe:
         self.hi = wp.vec3(nx * SPACING, ny * SPACING, 2.0 * nz * SPACING)
         shape = (scenes, self.n)
         with wp.ScopedDevice(self.device):
-            self.x = wp.array(np.broadcast_to(pos, (*shape, 3)).astype(np.float32),
-                              dtype=wp.vec3)
+            self.x = wp.array(np.broadcast_to(pos, (*shape, 3)).astype(np.float32), dtype=wp.vec3)
             self.v = wp.zeros(shape, dtype=wp.vec3)
             self.a = wp.zeros(shape, dtype=wp.vec3)
             self.rho = wp.zeros(shape, dtype=float)
@@ -185,14 +239,46 @@ class BlockProbe:
             self.nnbr = wp.zeros(shape, dtype=wp.int32)
             self.built = wp.zeros(scenes, dtype=wp.int32)
             self.rebuilds = wp.zeros(scenes, dtype=wp.int32)
+            self.partial = wp.zeros((scenes, blocks), dtype=float)
+            self.arrived = wp.zeros(scenes, dtype=wp.int32)
+            self.sense = wp.zeros(scenes, dtype=wp.int32)
         self.scenes = scenes
 
     def step(self, substeps: int = SUBSTEPS) -> None:
-        wp.launch_tiled(block_steps, dim=[self.scenes], block_dim=BLOCK, device=self.device,
-                        inputs=[self.x, self.v, self.a, self.rho, self.pressure, self.x_built,
-                                self.nbr, self.nnbr, self.built, self.rebuilds, self.n,
-                                substeps, DT, H, self.mass, REST, K_P, MU, poly6_constant(H),
-                                spiky_gradient_constant(H), self.lo, self.hi])
+        wp.launch_tiled(
+            block_steps,
+            dim=[self.scenes * self.blocks],
+            block_dim=self.threads,
+            device=self.device,
+            inputs=[
+                self.x,
+                self.v,
+                self.a,
+                self.rho,
+                self.pressure,
+                self.x_built,
+                self.nbr,
+                self.nnbr,
+                self.built,
+                self.rebuilds,
+                self.partial,
+                self.arrived,
+                self.sense,
+                self.blocks,
+                self.n,
+                substeps,
+                DT,
+                H,
+                self.mass,
+                REST,
+                K_P,
+                MU,
+                poly6_constant(H),
+                spiky_gradient_constant(H),
+                self.lo,
+                self.hi,
+            ],
+        )
 
 
 def numpy_first_substep(pos: np.ndarray, mass: float) -> tuple[np.ndarray, np.ndarray]:
@@ -227,10 +313,20 @@ def check(device: str) -> None:
         probe.step()
     x = probe.x.numpy()
     assert np.isfinite(x).all(), "blew up"
-    print(f"check on {device}: density and acceleration match numpy (max density error "
-          f"{np.abs(rho[0] / rho_ref - 1).max():.1e}); 2 000 substeps finite, "
-          f"{int(probe.rebuilds.numpy()[0])} list rebuilds, both scenes identical: "
-          f"{np.array_equal(x[0], x[1])}")
+    same = "n/a (CPU)"
+    if wp.get_device(device).is_cuda:  # 4 blocks a scene: the same bits as one
+        multi = BlockProbe(2, device, blocks=4)
+        for _ in range(201):
+            multi.step(1 if _ == 0 else SUBSTEPS)
+        same = bool(np.array_equal(multi.x.numpy(), x))
+        assert same, "4 blocks a scene changed the result"
+    print(
+        f"check on {device}: 4 blocks a scene give the same bits: {same}; density and "
+        f"acceleration match numpy (max density error "
+        f"{np.abs(rho[0] / rho_ref - 1).max():.1e}); 2 000 substeps finite, "
+        f"{int(probe.rebuilds.numpy()[0])} list rebuilds, both scenes identical: "
+        f"{np.array_equal(x[0], x[1])}"
+    )
 
 
 def timed(fn, device, calls: int, samples: int) -> float:
@@ -250,6 +346,8 @@ def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("--device", default=None)
     p.add_argument("--scenes", default="1,32")
+    p.add_argument("--blocks", default="1", help="blocks a scene, e.g. 1,2,4")
+    p.add_argument("--threads", default=str(THREADS), help="threads a block, e.g. 256,1024")
     p.add_argument("--check", action="store_true")
     args = p.parse_args()
     wp.config.quiet = True
@@ -261,20 +359,28 @@ def main() -> None:
     from fillsim.server.bench.reference import WarpExampleSPH  # noqa: PLC0415
 
     calls = 50 if device.is_cuda else 2
+    ex_sec = None
     for scenes in (int(k) for k in args.scenes.split(",")):
-        probe = BlockProbe(scenes, device.alias)
-        for _ in range(40):  # compile, first lists, settle the start
-            probe.step()
-        sec = timed(probe.step, device, calls, 9)
-        line = (f"block probe {scenes} x {probe.n} on {device.name}: "
-                f"{SUBSTEPS / sec:9.0f} steps/s per scene")
-        if scenes == 1:
-            ex = WarpExampleSPH(probe.n, SUBSTEPS, device.alias)
-            for _ in range(40):
-                ex.step()
-            ex_sec = timed(ex.step, device, calls, 9)
-            line += f"; Warp's example {SUBSTEPS / ex_sec:9.0f} ({ex_sec / sec:.2f}x)"
-        print(line, f"; list rebuilds {int(probe.rebuilds.numpy().max())}", flush=True)
+        for blocks in (int(k) for k in args.blocks.split(",")):
+            for threads in (int(k) for k in args.threads.split(",")):
+                if blocks > 1 and (not device.is_cuda or scenes * blocks > device.sm_count):
+                    continue
+                probe = BlockProbe(scenes, device.alias, blocks, threads)
+                for _ in range(40):  # compile, first lists, settle the start
+                    probe.step()
+                sec = timed(probe.step, device, calls, 9)
+                line = (
+                    f"block probe {scenes} x {probe.n}, {blocks} x {threads} threads a "
+                    f"scene, on {device.name}: {SUBSTEPS / sec:9.0f} steps/s per scene"
+                )
+                if scenes == 1:
+                    if ex_sec is None:
+                        ex = WarpExampleSPH(probe.n, SUBSTEPS, device.alias)
+                        for _ in range(40):
+                            ex.step()
+                        ex_sec = timed(ex.step, device, calls, 9)
+                    line += f"; Warp's example {SUBSTEPS / ex_sec:9.0f} ({ex_sec / sec:.2f}x)"
+                print(line, f"; list rebuilds {int(probe.rebuilds.numpy().max())}", flush=True)
 
 
 if __name__ == "__main__":

@@ -18,6 +18,7 @@ import numpy as np
 import warp as wp
 
 from . import kernels as K
+from . import scene_blocks as B
 from .constants import NEIGHBOUR_SKIN, KernelConstants
 from .stability import stability_bounds
 from .types import BudgetExceeded, Kind, SceneSpec, SceneState, SolverBlowup, StabilityReport
@@ -143,6 +144,8 @@ class BatchedSolver:
         cpu_threads: int | None = None,
         tile_lanes: int | None = None,
         neighbour_skin: float = NEIGHBOUR_SKIN,
+        scene_blocks: bool = False,
+        blocks_per_scene: int | None = None,
     ) -> None:
         if dt <= 0.0 or substeps < 1:
             raise ValueError("dt must be > 0 and substeps >= 1")
@@ -160,6 +163,12 @@ class BatchedSolver:
         self.device_name = self.device.alias
         self.use_graph = use_graph and self.device.is_cuda
         self._tiled_choice = tiled  # None: CUDA by layout size (TILED_MAX_SLOTS), CPU serial
+        # whole steps in one launch, each scene's blocks through all phases (scene_blocks.py)
+        self.scene_blocks = bool(scene_blocks)
+        if blocks_per_scene is not None and not (
+                self.scene_blocks and self.device.is_cuda and blocks_per_scene >= 1):
+            raise ValueError("blocks_per_scene needs scene_blocks=True on CUDA and is >= 1")
+        self._blocks_choice = blocks_per_scene
         self._threads = self._host_threads(cpu_threads)
         self._lanes = self._lanes_for(tile_lanes)
         self._pool = (ThreadPoolExecutor(self._threads - 1, thread_name_prefix="sph")
@@ -204,7 +213,9 @@ class BatchedSolver:
             sc.offset = offset
             sc.cell_offset = cell_offset
             offset += sc.capacity
-            cell_offset += sc.ncells
+            # and an end cell of its own: first[] there marks the end of the scene's sorted
+            # slots (scene blocks sort each scene in its own range of `order`)
+            cell_offset += sc.ncells + 1
         self._total = total
         self._sentinel = cell_offset  # key of EMPTY slots, sorts last
         self._key_bits = max(1, int(self._sentinel).bit_length())
@@ -257,6 +268,10 @@ class BatchedSolver:
         new["overflow"] = wp.array(o_rows.reshape(-1), dtype=wp.int32, device=dev)
         new["stale"] = wp.array(s_n, dtype=wp.int32, device=dev)  # 1: rebuild the lists
         new["nfast"] = wp.zeros(nsc, dtype=wp.int32, device=dev)  # fast particles per scene
+        # scene blocks: 1 until the scene's grid is sorted in this layout; barrier state
+        new["unsorted"] = wp.ones(nsc, dtype=wp.int32, device=dev)
+        new["arrived"] = wp.zeros(nsc, dtype=wp.int32, device=dev)
+        new["sense"] = wp.zeros(nsc, dtype=wp.int32, device=dev)
         self._arrays = new
         self._scenes = {sc.sid: sc for sc in order}
         self._rebuild_scene_tables()
@@ -358,6 +373,9 @@ class BatchedSolver:
         cap = n if spec.capacity is None else int(spec.capacity)
         if cap < n or cap < 1:
             raise BudgetExceeded(f"capacity {cap} < {n} particles")
+        if self.scene_blocks and cap > EPOCH_GRID_MAX_SLOTS:
+            raise ValueError(f"scene_blocks steps scenes of up to {EPOCH_GRID_MAX_SLOTS} "
+                             f"slots, not {cap}: use the launch path (scene_blocks=False)")
         if not (0.0 < spec.adhesion_a < spec.adhesion_b):
             raise ValueError("need 0 < adhesion_a < adhesion_b")
         if spec.adhesion_a >= spec.h:
@@ -638,6 +656,8 @@ class BatchedSolver:
         per-launch argument packing (~70 us a launch on the 2-core box, more than the small
         kernels themselves). The same ops are captured into the CUDA graph.
         """
+        if self.scene_blocks:
+            return [self._scene_steps_launch(parity)]
         a = self._arrays
         dev = self.device
         T = self._total
@@ -712,6 +732,48 @@ class BatchedSolver:
                 a["sort_now"], finish_threads]))
         return ops
 
+    def _blocks_per_scene(self) -> int:
+        """Scene blocks: blocks a scene, several only while all fit one per SM (a scene
+        barrier waits for blocks that must be running), at most one slot a thread."""
+        if not self.device.is_cuda:
+            return 1
+        nsc = len(self._scenes)
+        sms = self.device.sm_count
+        if self._blocks_choice is not None:
+            if self._blocks_choice > 1 and self._blocks_choice * nsc > sms:
+                raise ValueError(f"{nsc} scenes x {self._blocks_choice} blocks exceed the "
+                                 f"{sms} SMs a scene barrier needs resident")
+            return self._blocks_choice
+        widest = max(sc.capacity for sc in self._scenes.values())
+        return max(1, min(sms // nsc, -(-widest // B.THREADS)))
+
+    def _scene_steps_launch(self, parity: int):
+        """Scene blocks: the whole step (all substeps) as one recorded launch."""
+        a = self._arrays
+        dev = self.device
+        blocks = self._blocks_per_scene()
+        threads = B.THREADS if dev.is_cuda else 1
+        nsc = len(self._scenes)
+        lanes = blocks * threads
+        a["scan_part"] = wp.zeros(nsc * lanes, dtype=wp.int32, device=dev)
+        # the float32 values the launch path passes, bit for bit
+        a["alphas"] = wp.array(np.array([(k + 1) / self.substeps for k in range(self.substeps)],
+                                        np.float32), dtype=float, device=dev)
+        semi = 1 if self.integrator == "semi_implicit" else 0
+        return wp.launch_tiled(B.scene_steps, dim=[nsc * blocks], block_dim=threads, inputs=[
+            blocks, self.substeps, parity, a["alphas"], self.dt, 1.0 / self.dt,
+            1.0 / self.substeps, semi, self.max_neighbours, self.max_bonds, self._threads,
+            a["x"], a["v"], a["accel"], a["x_local"], a["x_built"], a["kind"], a["mass"],
+            a["rest_density"], a["k_pressure"], a["k_adhesion"], a["viscosity"], a["rho"],
+            a["volume"], a["pressure"], a["static_rho"], a["scene"], a["params"],
+            a["pose_from_p"], a["pose_from_q"], a["pose_to_p"], a["pose_to_q"], a["stale"],
+            a["unsorted"], a["fast"], a["nfast"], a["near_fast"], a["fast_bits"],
+            a["sort_now"], a["keys"], a["counts"], a["first"], a["order"], a["scan_part"],
+            a["nbr"], a["nnbr"], a["list_bonds"], a["bonds0"], a["nb0"], a["bonds1"],
+            a["nb1"], a["overflow"], a["tool_f"], a["flags"], a["tool_start"],
+            a["tool_slots"], a["force_out"], a["torque_out"], a["bad"], a["arrived"],
+            a["sense"]], device=dev, record_cmd=True).launch
+
     def _host_threads(self, requested: int | None) -> int:
         """Host threads sharing the density and force passes: CPU serial kernels only
         (Warp runs a CPU launch on its calling thread and releases the GIL meanwhile)."""
@@ -761,7 +823,7 @@ class BatchedSolver:
 
     def _capture(self, parity: int, ops: list):
         dev = self.device
-        for mod in (K,):
+        for mod in (K, B):
             wp.load_module(mod, device=dev)
         # warm the sort's scratch memory outside the capture (no simulation state touched)
         T = self._total

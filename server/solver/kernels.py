@@ -213,8 +213,9 @@ def mark_cells_near(p: SceneParams, xi: wp.vec3, near_fast: wp.array[wp.int32]):
                 near_fast[c] = 1  # idempotent store: the same in any order
 
 
-@wp.kernel
-def grid_keys(
+@wp.func
+def slot_keys(
+    i: int,
     x: wp.array[wp.vec3],
     v: wp.array[wp.vec3],
     x_local: wp.array[wp.vec3],
@@ -246,7 +247,6 @@ def grid_keys(
     # in its list); a scene whose list overflowed is flagged stale. A scene that will
     # rebuild (stale, or too many fast) asks for the grid sort (sort_now). Integer atomics
     # and idempotent stores give the same result in any thread order: deterministic.
-    i = wp.tid()
     ki = kind[i]
     if ki == KIND_EMPTY:
         fast[i] = 0
@@ -277,6 +277,35 @@ def grid_keys(
         stale[s] = 1
     if stale[s] == 1:
         sort_now[0] = 1
+
+
+@wp.kernel
+def grid_keys(
+    x: wp.array[wp.vec3],
+    v: wp.array[wp.vec3],
+    x_local: wp.array[wp.vec3],
+    x_built: wp.array[wp.vec3],
+    kind: wp.array[wp.int32],
+    scene: wp.array[wp.int32],
+    params: wp.array[SceneParams],
+    pose_from_p: wp.array[wp.vec3],
+    pose_from_q: wp.array[wp.quat],
+    pose_to_p: wp.array[wp.vec3],
+    pose_to_q: wp.array[wp.quat],
+    alpha: float,
+    inv_dt: float,
+    max_neighbours: int,
+    nnbr: wp.array[wp.int32],
+    stale: wp.array[wp.int32],
+    fast: wp.array[wp.int32],
+    nfast: wp.array[wp.int32],
+    near_fast: wp.array[wp.int32],
+    fast_bits: wp.array[wp.uint32],
+    sort_now: wp.array[wp.int32],
+):
+    slot_keys(wp.tid(), x, v, x_local, x_built, kind, scene, params, pose_from_p, pose_from_q,
+              pose_to_p, pose_to_q, alpha, inv_dt, max_neighbours, nnbr, stale, fast, nfast,
+              near_fast, fast_bits, sort_now)
 
 
 @wp.func
@@ -319,6 +348,29 @@ def fast_slot(p: SceneParams, w: int, low: wp.uint32) -> int:
     return p.slot_offset + w * 32 + wp.bit_count(low - wp.uint32(1))
 
 
+@wp.func
+def slot_sort_key(
+    i: int,
+    x: wp.array[wp.vec3],
+    x_built: wp.array[wp.vec3],
+    kind: wp.array[wp.int32],
+    scene: wp.array[wp.int32],
+    params: wp.array[SceneParams],
+    stale: wp.array[wp.int32],
+    nfast: wp.array[wp.int32],
+) -> int:
+    # The global cell of slot i in a grid sort (-1: EMPTY, not binned)
+    if kind[i] == KIND_EMPTY:
+        return -1
+    s = scene[i]
+    p = params[s]
+    xi = x_built[i]
+    if p.epoch_grid == 0 or scene_rebuilds(p, s, stale, nfast) == 1:
+        xi = x[i]
+    c = cell_coords(p, xi)
+    return p.cell_offset + c[0] + p.nx * (c[1] + p.ny * c[2])
+
+
 @wp.kernel
 def sort_keys(
     x: wp.array[wp.vec3],
@@ -340,16 +392,10 @@ def sort_keys(
     # whether they run alone or batched). EMPTY: sentinel, sorts last.
     i = wp.tid()
     vals[i] = i
-    if kind[i] == KIND_EMPTY:
+    key = slot_sort_key(i, x, x_built, kind, scene, params, stale, nfast)
+    if key < 0:
         keys[i] = sentinel
         return
-    s = scene[i]
-    p = params[s]
-    xi = x_built[i]
-    if p.epoch_grid == 0 or scene_rebuilds(p, s, stale, nfast) == 1:
-        xi = x[i]
-    c = cell_coords(p, xi)
-    key = p.cell_offset + c[0] + p.nx * (c[1] + p.ny * c[2])
     keys[i] = key
     wp.atomic_add(counts, key, 1)
 

@@ -1,0 +1,342 @@
+# ruff: noqa: UP018  (Warp needs int(0)/float(0.0) to declare loop-mutable locals)
+"""Whole steps in one launch: each scene's blocks run all substeps, phases parted by barriers.
+
+The launch path (kernels.py, one launch per phase) pays a kernel launch, 2-3 us in a CUDA
+graph, for each of ~4 phases a substep, however little work a small scene gives each:
+at the paper scene's size that latency is most of the step. Here one launch steps every
+scene through all substeps of a step: scene s gets `blocks` thread blocks, whose threads
+share its slots and wait for each other between phases (keys, grid sort when the scene
+rebuilds, density, forces, finish). Blocks of different scenes never wait for each other.
+
+The phases call the same per-particle functions as the launch path, in the same visit
+order: the grid of a scene is sorted in-block, cell by cell in slot order, as the stable
+radix sort orders it, so a step gives the same bits as the launch path with one thread
+per particle (the CPU's path). Only scenes of the epoch grid (<= EPOCH_GRID_MAX_SLOTS)
+run here: their grids are sorted only when they rebuild.
+
+A scene barrier across blocks needs all of the scene's blocks resident at once: the solver
+gives a scene several blocks only while all blocks of the launch fit one per SM.
+"""
+
+from __future__ import annotations
+
+import warp as wp
+
+from . import kernels as K
+from .kernels import SceneParams
+
+wp.set_module_options({"enable_backward": False})
+
+THREADS = 256  # threads per block on CUDA (a CPU block is one lane)
+
+
+@wp.func_native("""
+#if defined(__CUDA_ARCH__)
+__syncthreads();
+if (threadIdx.x == 0 && blocks > 1) {
+    __threadfence();  // this block's writes visible before it counts as arrived
+    if (atomicAdd(&arrived.data[s], 1) == blocks - 1) {
+        atomicExch(&arrived.data[s], 0);
+        __threadfence();
+        atomicExch(&sense.data[s], 1 - phase);
+    } else {
+        while (atomicAdd(&sense.data[s], 0) == phase) {}
+    }
+    __threadfence();
+}
+__syncthreads();
+#endif
+return 1 - phase;
+""")
+def scene_barrier(
+    arrived: wp.array[wp.int32], sense: wp.array[wp.int32], s: int, blocks: int, phase: int
+) -> int:
+    """Every thread of scene s's `blocks` blocks waits here until all have arrived (arrival
+    count and sense flip in global memory, fenced); returns the next phase. A CPU scene is
+    one block of one lane: nothing to wait for."""
+    ...
+
+
+@wp.func
+def sort_scene(
+    s: int,
+    p: SceneParams,
+    lane: int,
+    lanes: int,
+    blocks: int,
+    phase: int,
+    x: wp.array[wp.vec3],
+    x_built: wp.array[wp.vec3],
+    kind: wp.array[wp.int32],
+    scene: wp.array[wp.int32],
+    params: wp.array[SceneParams],
+    stale: wp.array[wp.int32],
+    nfast: wp.array[wp.int32],
+    keys: wp.array[wp.int32],
+    counts: wp.array[wp.int32],
+    first: wp.array[wp.int32],
+    order: wp.array[wp.int32],
+    scan_part: wp.array[wp.int32],
+    arrived: wp.array[wp.int32],
+    sense: wp.array[wp.int32],
+) -> int:
+    # Counting sort of the scene's slots into its cells, in its own range of `order`
+    # (slot_offset.., non-empty slots only; first[] of the scene's end cell marks where they
+    # end), each cell's run in ascending slot order as the launch path's stable sort. The
+    # counts return to zero (the placement counts them down), as the next sort needs.
+    lo = p.slot_offset
+    c0 = p.cell_offset
+    nc = p.nx * p.ny * p.nz + 1  # the scene's cells and its end cell
+    for i in range(lo + lane, p.slot_end, lanes):
+        key = K.slot_sort_key(i, x, x_built, kind, scene, params, stale, nfast)
+        keys[i] = key
+        if key >= 0:
+            wp.atomic_add(counts, key, 1)
+    phase = scene_barrier(arrived, sense, s, blocks, phase)
+    # exclusive scan of the counts: each lane a contiguous chunk of cells
+    chunk = (nc + lanes - 1) // lanes
+    c_lo = wp.min(c0 + lane * chunk, c0 + nc)
+    c_hi = wp.min(c_lo + chunk, c0 + nc)
+    total = int(0)
+    for c in range(c_lo, c_hi):
+        total += counts[c]
+    scan_part[s * lanes + lane] = total
+    phase = scene_barrier(arrived, sense, s, blocks, phase)
+    start = lo
+    for k in range(lane):
+        start += scan_part[s * lanes + k]
+    for c in range(c_lo, c_hi):
+        first[c] = start
+        start += counts[c]
+    phase = scene_barrier(arrived, sense, s, blocks, phase)
+    # place (any order within a cell: integer atomics), then order each cell's short run
+    for i in range(lo + lane, p.slot_end, lanes):
+        key = keys[i]
+        if key >= 0:
+            order[first[key] + wp.atomic_sub(counts, key, 1) - 1] = i
+    phase = scene_barrier(arrived, sense, s, blocks, phase)
+    for c in range(c0 + lane, c0 + nc - 1, lanes):
+        a = first[c]
+        for q in range(a + 1, first[c + 1]):
+            j = order[q]
+            r = q
+            while r > a:
+                if order[r - 1] < j:
+                    break
+                order[r] = order[r - 1]
+                r -= 1
+            order[r] = j
+    return scene_barrier(arrived, sense, s, blocks, phase)
+
+
+@wp.func
+def scene_substep(
+    s: int,
+    p: SceneParams,
+    lane: int,
+    lanes: int,
+    blocks: int,
+    phase: int,
+    alpha: float,
+    first_substep: int,
+    dt: float,
+    inv_dt: float,
+    semi_implicit: int,
+    weight: float,
+    max_neighbours: int,
+    max_bonds: int,
+    overflow_rows: int,
+    x: wp.array[wp.vec3],
+    v: wp.array[wp.vec3],
+    accel: wp.array[wp.vec3],
+    x_local: wp.array[wp.vec3],
+    x_built: wp.array[wp.vec3],
+    kind: wp.array[wp.int32],
+    mass: wp.array[float],
+    rest_density: wp.array[float],
+    k_pressure: wp.array[float],
+    k_adhesion: wp.array[float],
+    viscosity: wp.array[float],
+    rho: wp.array[float],
+    volume: wp.array[float],
+    pressure: wp.array[float],
+    static_rho: wp.array[float],
+    scene: wp.array[wp.int32],
+    params: wp.array[SceneParams],
+    pose_from_p: wp.array[wp.vec3],
+    pose_from_q: wp.array[wp.quat],
+    pose_to_p: wp.array[wp.vec3],
+    pose_to_q: wp.array[wp.quat],
+    stale: wp.array[wp.int32],
+    unsorted: wp.array[wp.int32],
+    fast: wp.array[wp.int32],
+    nfast: wp.array[wp.int32],
+    near_fast: wp.array[wp.int32],
+    fast_bits: wp.array[wp.uint32],
+    sort_now: wp.array[wp.int32],
+    keys: wp.array[wp.int32],
+    counts: wp.array[wp.int32],
+    first: wp.array[wp.int32],
+    order: wp.array[wp.int32],
+    scan_part: wp.array[wp.int32],
+    nbr: wp.array[wp.int32],
+    nnbr: wp.array[wp.int32],
+    list_bonds: wp.array[wp.int32],
+    bonds_prev: wp.array[wp.int32],
+    nbonds_prev: wp.array[wp.int32],
+    bonds_next: wp.array[wp.int32],
+    nbonds_next: wp.array[wp.int32],
+    overflow: wp.array[wp.int32],
+    tool_f: wp.array[wp.vec3],
+    flags: wp.array[wp.int32],
+    tool_start: wp.array[wp.int32],
+    tool_slots: wp.array[wp.int32],
+    force_out: wp.array[wp.vec3],
+    torque_out: wp.array[wp.vec3],
+    bad: wp.array[wp.int32],
+    arrived: wp.array[wp.int32],
+    sense: wp.array[wp.int32],
+) -> int:
+    # The launch path's substep (grid_keys, sort, density, forces, finish) for scene s
+    lo = p.slot_offset
+    hi = p.slot_end
+    for i in range(lo + lane, hi, lanes):
+        K.slot_keys(i, x, v, x_local, x_built, kind, scene, params, pose_from_p, pose_from_q,
+                    pose_to_p, pose_to_q, alpha, inv_dt, max_neighbours, nnbr, stale, fast,
+                    nfast, near_fast, fast_bits, sort_now)
+    phase = scene_barrier(arrived, sense, s, blocks, phase)
+    # a rebuilding scene bins its current positions; after a relayout the epoch ones
+    if K.scene_rebuilds(p, s, stale, nfast) == 1 or unsorted[s] == 1:
+        phase = sort_scene(s, p, lane, lanes, blocks, phase, x, x_built, kind, scene, params,
+                           stale, nfast, keys, counts, first, order, scan_part, arrived, sense)
+        if lane == 0:
+            unsorted[s] = 0  # every lane read it before the sort's barriers
+    end = first[p.cell_offset + p.nx * p.ny * p.nz]  # past the scene's sorted slots
+    for q in range(lo + lane, end, lanes):
+        K.particle_density(order[q], x, kind, mass, rest_density, k_pressure, scene, params,
+                           order, first, stale, fast, nfast, near_fast, fast_bits,
+                           max_neighbours, nbr, nnbr, x_built, static_rho, rho, volume,
+                           pressure)
+    phase = scene_barrier(arrived, sense, s, blocks, phase)
+    for q in range(lo + lane, end, lanes):
+        K.particle_forces(order[q], x, v, kind, mass, k_adhesion, viscosity, rho, volume,
+                          pressure, scene, params, order, first, stale, fast, nfast,
+                          near_fast, fast_bits, max_neighbours, nbr, nnbr, list_bonds,
+                          max_bonds, bonds_prev, nbonds_prev, bonds_next, nbonds_next,
+                          overflow, s * overflow_rows, accel, tool_f, flags)
+    phase = scene_barrier(arrived, sense, s, blocks, phase)
+    # finish: integrate, sum the tool force, clear the scene's per-substep scratch (nobody
+    # reads it after the forces pass; the counts are zero again after any sort)
+    for i in range(lo + lane, hi, lanes):
+        K.integrate_particle(i, x, v, accel, kind, scene, params, dt, semi_implicit, bad)
+    c0 = p.cell_offset
+    for c in range(c0 + lane, c0 + p.nx * p.ny * p.nz, lanes):
+        near_fast[c] = 0
+    for w in range(p.bit_offset + lane, p.bit_offset + p.bit_words, lanes):
+        fast_bits[w] = wp.uint32(0)
+    if lane == 0:
+        K.reduce_tool(s, tool_start, tool_slots, x, tool_f, pose_from_p, pose_to_p, alpha,
+                      weight, first_substep, force_out, torque_out, bad)
+        stale[s] = 0
+        nfast[s] = 0
+    return scene_barrier(arrived, sense, s, blocks, phase)
+
+
+@wp.kernel
+def scene_steps(
+    blocks: int,
+    substeps: int,
+    parity: int,
+    alphas: wp.array[float],
+    dt: float,
+    inv_dt: float,
+    weight: float,
+    semi_implicit: int,
+    max_neighbours: int,
+    max_bonds: int,
+    overflow_rows: int,
+    x: wp.array[wp.vec3],
+    v: wp.array[wp.vec3],
+    accel: wp.array[wp.vec3],
+    x_local: wp.array[wp.vec3],
+    x_built: wp.array[wp.vec3],
+    kind: wp.array[wp.int32],
+    mass: wp.array[float],
+    rest_density: wp.array[float],
+    k_pressure: wp.array[float],
+    k_adhesion: wp.array[float],
+    viscosity: wp.array[float],
+    rho: wp.array[float],
+    volume: wp.array[float],
+    pressure: wp.array[float],
+    static_rho: wp.array[float],
+    scene: wp.array[wp.int32],
+    params: wp.array[SceneParams],
+    pose_from_p: wp.array[wp.vec3],
+    pose_from_q: wp.array[wp.quat],
+    pose_to_p: wp.array[wp.vec3],
+    pose_to_q: wp.array[wp.quat],
+    stale: wp.array[wp.int32],
+    unsorted: wp.array[wp.int32],
+    fast: wp.array[wp.int32],
+    nfast: wp.array[wp.int32],
+    near_fast: wp.array[wp.int32],
+    fast_bits: wp.array[wp.uint32],
+    sort_now: wp.array[wp.int32],
+    keys: wp.array[wp.int32],
+    counts: wp.array[wp.int32],
+    first: wp.array[wp.int32],
+    order: wp.array[wp.int32],
+    scan_part: wp.array[wp.int32],
+    nbr: wp.array[wp.int32],
+    nnbr: wp.array[wp.int32],
+    list_bonds: wp.array[wp.int32],
+    bonds0: wp.array[wp.int32],
+    nb0: wp.array[wp.int32],
+    bonds1: wp.array[wp.int32],
+    nb1: wp.array[wp.int32],
+    overflow: wp.array[wp.int32],
+    tool_f: wp.array[wp.vec3],
+    flags: wp.array[wp.int32],
+    tool_start: wp.array[wp.int32],
+    tool_slots: wp.array[wp.int32],
+    force_out: wp.array[wp.vec3],
+    torque_out: wp.array[wp.vec3],
+    bad: wp.array[wp.int32],
+    arrived: wp.array[wp.int32],
+    sense: wp.array[wp.int32],
+):
+    # One launch per step: dim = scenes x blocks, the scene's blocks share its slots.
+    g, thread = wp.tid()
+    s = g // blocks
+    lane = (g % blocks) * wp.block_dim() + thread
+    lanes = blocks * wp.block_dim()
+    p = params[s]
+    phase = int(0)
+    phase += sense[s]  # no block of the scene can flip it before this one arrives
+    for k in range(substeps):
+        alpha = alphas[k]  # the host's values, as the launch path passes them
+        first_substep = int(0)
+        if k == 0:
+            first_substep = 1
+        # the bond lists alternate: a substep reads the previous one's and writes the other
+        if (parity + k) % 2 == 0:
+            phase = scene_substep(
+                s, p, lane, lanes, blocks, phase, alpha, first_substep, dt, inv_dt, semi_implicit,
+                weight, max_neighbours, max_bonds, overflow_rows, x, v, accel, x_local,
+                x_built, kind, mass, rest_density, k_pressure, k_adhesion, viscosity, rho,
+                volume, pressure, static_rho, scene, params, pose_from_p, pose_from_q,
+                pose_to_p, pose_to_q, stale, unsorted, fast, nfast, near_fast, fast_bits,
+                sort_now, keys, counts, first, order, scan_part, nbr, nnbr, list_bonds,
+                bonds0, nb0, bonds1, nb1, overflow, tool_f, flags, tool_start, tool_slots,
+                force_out, torque_out, bad, arrived, sense)
+        else:
+            phase = scene_substep(
+                s, p, lane, lanes, blocks, phase, alpha, first_substep, dt, inv_dt, semi_implicit,
+                weight, max_neighbours, max_bonds, overflow_rows, x, v, accel, x_local,
+                x_built, kind, mass, rest_density, k_pressure, k_adhesion, viscosity, rho,
+                volume, pressure, static_rho, scene, params, pose_from_p, pose_from_q,
+                pose_to_p, pose_to_q, stale, unsorted, fast, nfast, near_fast, fast_bits,
+                sort_now, keys, counts, first, order, scan_part, nbr, nnbr, list_bonds,
+                bonds1, nb1, bonds0, nb0, overflow, tool_f, flags, tool_start, tool_slots,
+                force_out, torque_out, bad, arrived, sense)

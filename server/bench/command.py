@@ -41,6 +41,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-reference", action="store_true", help="skip Warp's example")
     parser.add_argument("--tiled", default="auto", choices=("auto", "on", "off"),
                         help="CUDA 32-lane passes: by layout size (auto), always, never")
+    parser.add_argument("--shape", default="launches", choices=("launches", "blocks"),
+                        help="launches: one launch per phase of each substep; blocks: whole "
+                             "steps in one launch, each scene's blocks through all phases "
+                             "(paper and batch cases)")
     parser.add_argument("--skin", type=_skin_fraction, default=None,
                         help="neighbour-list skin, a fraction of the search radius in (0, 1] "
                              "(default: the solver's, 0.1)")
@@ -134,7 +138,11 @@ def run(args: argparse.Namespace) -> int:
     for name in names:
         _log(f"[bench] {name}: building on {device.alias} ...")
         tiled = {"auto": None, "on": True, "off": False}[args.tiled]
-        case = build_case(name, device.alias, args.substeps, tiled=tiled, skin=args.skin)
+        if args.shape == "blocks" and not (name == "paper" or name.startswith("batch")):
+            _log(f"[bench] {name}: skipped, --shape blocks steps paper-sized scenes only")
+            continue
+        case = build_case(name, device.alias, args.substeps, tiled=tiled, skin=args.skin,
+                          scene_blocks=args.shape == "blocks")
         step = [0]
 
         def call(case=case, step=step) -> None:
@@ -167,6 +175,9 @@ def run(args: argparse.Namespace) -> int:
             "reference_steps_per_s": None if ref is None else round(ref, 1),
             "ratio": None if ref is None else round(rate / ref, 3),
             "tiled": case.solver._tiled(),
+            "shape": "blocks" if getattr(case.solver, "scene_blocks", False) else "launches",
+            "blocks_per_scene": (case.solver._blocks_per_scene()
+                                 if getattr(case.solver, "scene_blocks", False) else None),
             "neighbour_skin": getattr(case.solver, "neighbour_skin", None),
             "host_threads": getattr(case.solver, "_threads", 1),
         })

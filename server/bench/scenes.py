@@ -60,9 +60,12 @@ def block_scene(n_total: int, spacing: float = 5e-4) -> tuple[SceneSpec, dict]:
 
 
 def build_case(name: str, device: str, substeps: int, tiled: bool | None = None,
-               skin: float | None = None) -> Case:
-    # skin None: the solver's default (and a solver copy older than the parameter works)
+               skin: float | None = None, scene_blocks: bool = False) -> Case:
+    # skin None, no scene blocks: the solver's defaults (a solver copy older than these
+    # parameters works)
     extra = {} if skin is None else {"neighbour_skin": skin}
+    if scene_blocks:
+        extra["scene_blocks"] = True
     solver = BatchedSolver(dt=DT, substeps=substeps, device=device, tiled=tiled, **extra)
     if name == "paper" or name.startswith("batch"):
         count = 1 if name == "paper" else int(name[5:])

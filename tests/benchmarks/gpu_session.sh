@@ -24,6 +24,11 @@ nvidia-smi --query-gpu=name,clocks.sm,clocks.max.sm --format=csv | tee "$OUT/gpu
 ln -sfn "$PWD/server" fillsim/server
 room 150 && timeout 140 python3 -m fillsim.cli bench --device cuda --cases "$CASES" --repeats 9 \
   --out "$OUT" 2>&1 | grep -v "^Module" | tee "$OUT/bench.log" | tail -6
+# scene blocks (whole steps in one launch, server/solver/scene_blocks.py): paper and batch32
+mkdir -p "$OUT/blocks"
+room 120 && timeout 100 python3 -m fillsim.cli bench --device cuda --cases paper,batch32 \
+  --shape blocks --repeats 9 --out "$OUT/blocks" 2>&1 | grep -v "^Module" |
+  tee "$OUT/blocks.log" | tail -4
 # whether the grid sort became a conditional graph node (v10; else it runs every substep)
 room 100 && timeout 30 python3 -c "
 from fillsim.server.solver import BatchedSolver

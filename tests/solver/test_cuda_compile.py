@@ -42,3 +42,25 @@ def test_solver_kernels_compile_for_sm90(tmp_path) -> None:
     finally:
         module.options.clear()
         module.options.update(saved)
+
+
+def test_scene_blocks_compile_for_sm90(tmp_path) -> None:
+    # whole steps in one launch: the barriers are native CUDA (__syncthreads, fences,
+    # atomics), which the CPU build leaves out
+    if HOPPER not in _nvrtc_archs():
+        pytest.skip("this Warp build has no NVRTC for sm_90")
+    from fillsim.server.solver import scene_blocks as B  # noqa: PLC0415
+
+    module = wp.get_module(B.__name__)
+    saved = dict(module.options)
+    try:
+        module.options["block_dim"] = B.THREADS
+        wp.compile_aot_module(B.__name__, arch=HOPPER, module_dir=str(tmp_path), use_ptx=True)
+        ptx = list(tmp_path.glob("*.sm90.ptx"))
+        assert ptx, "no PTX written"
+        text = ptx[0].read_text(errors="replace")
+        assert "scene_steps" in text
+        assert "bar.sync" in text and "membar.gl" in text  # the scene barrier is in
+    finally:
+        module.options.clear()
+        module.options.update(saved)

@@ -41,7 +41,8 @@ def _run(device: str, tiled: bool, steps: int, lanes: int | None = None):
 
 
 @pytest.mark.parametrize("epoch_grid", [True, False], ids=["epoch-grid", "current-grid"])
-def test_tiled_passes_match_serial(device: str, epoch_grid: bool, monkeypatch) -> None:
+def test_tiled_passes_match_serial(device: str, epoch_grid: bool, monkeypatch,
+                                   agree_to_rounding) -> None:
     # both ways of finding fast particles: the paper scene's own (epoch grid and fast
     # bits) and a large scene's (current grid), which the paper scene takes below 2 940
     if not epoch_grid:
@@ -57,27 +58,11 @@ def test_tiled_passes_match_serial(device: str, epoch_grid: bool, monkeypatch) -
                          "tool_torque"):
                 assert np.array_equal(getattr(a, name), getattr(b, name)), name
         return
-    _agree_to_rounding(serial, tiled, h)
+    agree_to_rounding(serial, tiled, h)
 
 
-def _agree_to_rounding(serial, tiled, h) -> None:
-    # Same physics, sums in another order. After one step (an epoch: every particle walks
-    # the grid) the states agree to float rounding; later, to a small drift.
-    end = serial[-1]
-    first_s, first_t = serial[0], tiled[0]
-    assert np.abs(first_s.positions - first_t.positions).max() <= 1e-6 * h
-    assert np.array_equal(first_s.bonded, first_t.bonded)
-    assert np.array_equal(first_s.touching_wall, first_t.touching_wall)
-    fs, ft = np.asarray(first_s.tool_force), np.asarray(first_t.tool_force)
-    assert np.linalg.norm(fs - ft) <= 1e-3 * np.linalg.norm(fs) + 1e-9
-    end_t = tiled[-1]
-    assert np.abs(end.positions - end_t.positions).max() <= 1e-2 * h
-    assert np.mean(end.bonded != end_t.bonded) <= 0.01
-    fe, fte = np.asarray(end.tool_force), np.asarray(end_t.tool_force)
-    assert np.linalg.norm(fe - fte) <= 0.05 * np.linalg.norm(fe)
-
-
-def test_tiled_passes_with_32_lanes_on_cpu_blocks_match_serial(device: str) -> None:
+def test_tiled_passes_with_32_lanes_on_cpu_blocks_match_serial(device: str,
+                                                               agree_to_rounding) -> None:
     # The lanes' shares, the scans that place list entries and bonds, and the reductions,
     # as CUDA runs them (Warp's CPU blocks: 32 fibers per block on one host thread).
     if device != "cpu":
@@ -92,7 +77,7 @@ def test_tiled_passes_with_32_lanes_on_cpu_blocks_match_serial(device: str) -> N
     differs = any(not np.array_equal(a.positions, b.positions)
                   for a, b in zip(serial, tiled, strict=True))
     assert differs  # 32 lanes really reduced in another order
-    _agree_to_rounding(serial, tiled, h)
+    agree_to_rounding(serial, tiled, h)
 
 
 def test_tiled_passes_match_serial_under_strong_compression(device: str) -> None:

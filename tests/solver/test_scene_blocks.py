@@ -1,0 +1,83 @@
+"""Scene blocks (whole steps in one launch) against the launch path (issue 2).
+
+Scene blocks run the launch path's per-particle functions phase by phase inside one
+launch, each scene's grid sorted in-block in slot order. On the CPU (one lane a block)
+that must give the launch path's serial results bit for bit, through everything that
+changes a scene's grid or lists: the first epoch, the tool's sweep (fast particles),
+rebuilds, particles added mid-run, and a relayout when another scene leaves. On CUDA the
+same code is compiled into another kernel (the compiler may contract other products), so
+there the runs agree to rounding.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from fillsim.server.solver import BatchedSolver, Kind, batched
+from fillsim.server.solver.builders import paper_scene, paper_tool_path
+
+STEPS = 24
+FIELDS = ("positions", "velocities", "kinds", "bonded", "touching_wall", "tool_force",
+          "tool_torque", "bond_overflows")
+
+
+def _run(device: str, scene_blocks: bool, steps: int = STEPS):
+    """Three paper scenes on different tool paths; one gets particles at step 8, one
+    leaves at step 16 (the others are copied into a new layout)."""
+    spec, geo = paper_scene()
+    spec.capacity = len(spec.kinds) + 64
+    solver = BatchedSolver(dt=4e-5, substeps=2, device=device, tiled=False,
+                           scene_blocks=scene_blocks)
+    sids = [solver.add_scene(spec) for _ in range(3)]
+    runs: dict[int, list] = {sid: [] for sid in sids}
+    for k in range(steps):
+        if k == 8:
+            top = np.asarray(spec.positions)[np.asarray(spec.kinds) == Kind.FILLING].max(0)
+            drop = top + np.array([0.0, 0.0, 0.5 * spec.h]) + np.arange(8)[:, None] * (
+                np.array([0.6, 0.0, 0.0]) * spec.h)
+            solver.add_particles(sids[1], drop.astype(np.float32), kind=Kind.FILLING,
+                                 mass=spec.mass[0], rest_density=spec.rest_density[0],
+                                 k_pressure=spec.k_pressure[0], k_adhesion=spec.k_adhesion[0],
+                                 viscosity=spec.viscosity[0])
+        if k == 16:
+            solver.remove_scene(sids[0])
+        for j, sid in enumerate(solver.scene_ids()):
+            solver.set_tool_pose(sid, paper_tool_path(geo, k + 9 * j, period=60),
+                                 (0.0, 0.0, 0.0, 1.0))
+        solver.step()
+        for sid, state in solver.read().items():
+            runs[sid].append(state)
+    return runs, spec.h
+
+
+def test_scene_blocks_match_the_launch_path(device: str, agree_to_rounding) -> None:
+    launches, h = _run(device, scene_blocks=False)
+    blocks, _ = _run(device, scene_blocks=True)
+    end = launches[1][-1]
+    assert np.linalg.norm(end.tool_force) > 0.0  # the tool is in the material
+    assert end.bonded.any() and end.touching_wall.any()
+    assert (end.kinds == Kind.FILLING).sum() > (launches[2][-1].kinds == Kind.FILLING).sum()
+    assert len(blocks[0]) == 16 and len(blocks[1]) == STEPS
+    for sid, states in launches.items():
+        if device != "cpu":
+            agree_to_rounding(states, blocks[sid], h)
+            continue
+        for k, (a, b) in enumerate(zip(states, blocks[sid], strict=True)):
+            for name in FIELDS:
+                assert np.array_equal(getattr(a, name), getattr(b, name)), (sid, k, name)
+
+
+def test_scene_blocks_refuse_a_scene_too_large_for_them() -> None:
+    solver = BatchedSolver(dt=4e-5, device="cpu", scene_blocks=True)
+    spec, _ = paper_scene()
+    spec.capacity = batched.EPOCH_GRID_MAX_SLOTS + 1
+    with pytest.raises(ValueError, match="scene_blocks steps scenes of up to 8192 slots"):
+        solver.add_scene(spec)
+    assert solver.scene_ids() == []
+
+
+def test_blocks_per_scene_needs_scene_blocks_on_cuda() -> None:
+    with pytest.raises(ValueError, match="blocks_per_scene needs scene_blocks=True on CUDA"):
+        BatchedSolver(dt=4e-5, device="cpu", scene_blocks=True, blocks_per_scene=4)
+    with pytest.raises(ValueError, match="blocks_per_scene"):
+        BatchedSolver(dt=4e-5, device="cpu", blocks_per_scene=1)

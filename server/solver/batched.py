@@ -146,6 +146,7 @@ class BatchedSolver:
         neighbour_skin: float = NEIGHBOUR_SKIN,
         scene_blocks: bool = False,
         blocks_per_scene: int | None = None,
+        block_threads: int | None = None,
     ) -> None:
         if dt <= 0.0 or substeps < 1:
             raise ValueError("dt must be > 0 and substeps >= 1")
@@ -169,6 +170,7 @@ class BatchedSolver:
                 self.scene_blocks and self.device.is_cuda and blocks_per_scene >= 1):
             raise ValueError("blocks_per_scene needs scene_blocks=True on CUDA and is >= 1")
         self._blocks_choice = blocks_per_scene
+        self._block_threads = self._block_threads_for(block_threads)
         self._threads = self._host_threads(cpu_threads)
         self._lanes = self._lanes_for(tile_lanes)
         self._pool = (ThreadPoolExecutor(self._threads - 1, thread_name_prefix="sph")
@@ -745,14 +747,26 @@ class BatchedSolver:
                                  f"{sms} SMs a scene barrier needs resident")
             return self._blocks_choice
         widest = max(sc.capacity for sc in self._scenes.values())
-        return max(1, min(sms // nsc, -(-widest // B.THREADS)))
+        return max(1, min(sms // nsc, -(-widest // self._block_threads)))
+
+    def _block_threads_for(self, requested: int | None) -> int:
+        # CUDA: THREADS; CPU: one lane, or Warp's CPU blocks (fibers) to check the lanes'
+        # shares, the in-block sort and the barriers as CUDA runs them
+        if requested is None:
+            return B.THREADS if self.device.is_cuda else 1
+        if not self.scene_blocks or not 1 <= requested <= 1024:
+            raise ValueError(f"block_threads needs scene_blocks=True and is 1-1024, "
+                             f"not {requested}")
+        if requested > 1 and not self.device.is_cuda and not wp.config.enable_cpu_blocks:
+            raise ValueError("block_threads > 1 on CPU needs wp.config.enable_cpu_blocks = True")
+        return int(requested)
 
     def _scene_steps_launch(self, parity: int):
         """Scene blocks: the whole step (all substeps) as one recorded launch."""
         a = self._arrays
         dev = self.device
         blocks = self._blocks_per_scene()
-        threads = B.THREADS if dev.is_cuda else 1
+        threads = self._block_threads
         nsc = len(self._scenes)
         lanes = blocks * threads
         a["scan_part"] = wp.zeros(nsc * lanes, dtype=wp.int32, device=dev)

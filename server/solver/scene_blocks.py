@@ -27,7 +27,7 @@ from .kernels import SceneParams
 
 wp.set_module_options({"enable_backward": False})
 
-THREADS = 256  # threads per block on CUDA (a CPU block is one lane)
+THREADS = 256  # threads per block on CUDA (a CPU block is one lane unless Warp's CPU blocks)
 
 
 @wp.func_native("""
@@ -45,6 +45,8 @@ if (threadIdx.x == 0 && blocks > 1) {
     __threadfence();
 }
 __syncthreads();
+#else
+WP_TILE_SYNC();  // Warp's CPU blocks (fibers): the lanes of the one block meet here
 #endif
 return 1 - phase;
 """)
@@ -53,7 +55,7 @@ def scene_barrier(
 ) -> int:
     """Every thread of scene s's `blocks` blocks waits here until all have arrived (arrival
     count and sense flip in global memory, fenced); returns the next phase. A CPU scene is
-    one block of one lane: nothing to wait for."""
+    one block: one lane, or Warp's CPU block fibers, which switch here."""
     ...
 
 

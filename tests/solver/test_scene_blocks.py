@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import warp as wp
 from fillsim.server.solver import BatchedSolver, Kind, batched
 from fillsim.server.solver.builders import paper_scene, paper_tool_path
 
@@ -21,13 +22,13 @@ FIELDS = ("positions", "velocities", "kinds", "bonded", "touching_wall", "tool_f
           "tool_torque", "bond_overflows")
 
 
-def _run(device: str, scene_blocks: bool, steps: int = STEPS):
+def _run(device: str, scene_blocks: bool, steps: int = STEPS, block_threads: int | None = None):
     """Three paper scenes on different tool paths; one gets particles at step 8, one
     leaves at step 16 (the others are copied into a new layout)."""
     spec, geo = paper_scene()
     spec.capacity = len(spec.kinds) + 64
     solver = BatchedSolver(dt=4e-5, substeps=2, device=device, tiled=False,
-                           scene_blocks=scene_blocks)
+                           scene_blocks=scene_blocks, block_threads=block_threads)
     sids = [solver.add_scene(spec) for _ in range(3)]
     runs: dict[int, list] = {sid: [] for sid in sids}
     for k in range(steps):
@@ -81,3 +82,22 @@ def test_blocks_per_scene_needs_scene_blocks_on_cuda() -> None:
         BatchedSolver(dt=4e-5, device="cpu", scene_blocks=True, blocks_per_scene=4)
     with pytest.raises(ValueError, match="blocks_per_scene"):
         BatchedSolver(dt=4e-5, device="cpu", blocks_per_scene=1)
+
+
+def test_scene_blocks_with_many_lanes_on_cpu_blocks_match_one_lane(device: str) -> None:
+    # 64 lanes a block as Warp's CPU blocks (fibers meeting at the barriers): the lanes'
+    # shares of slots and cells, the scan's chunks, placement by atomics in another order
+    # and the in-cell sort that restores slot order. Same per-particle sums: same bits.
+    if device != "cpu":
+        return  # on CUDA the test above runs 256 lanes a block
+    was = wp.config.enable_cpu_blocks
+    wp.config.enable_cpu_blocks = True
+    try:
+        one, _ = _run(device, scene_blocks=True, steps=12)
+        many, _ = _run(device, scene_blocks=True, steps=12, block_threads=64)
+    finally:
+        wp.config.enable_cpu_blocks = was
+    for sid, states in one.items():
+        for k, (a, b) in enumerate(zip(states, many[sid], strict=True)):
+            for name in FIELDS:
+                assert np.array_equal(getattr(a, name), getattr(b, name)), (sid, k, name)

@@ -737,16 +737,20 @@ class BatchedSolver:
     def _blocks_per_scene(self) -> int:
         """Scene blocks: blocks a scene, several only while all fit one per SM (a scene
         barrier waits for blocks that must be running), at most one slot a thread."""
-        if not self.device.is_cuda:
-            return 1
         nsc = len(self._scenes)
+        widest = max(sc.capacity for sc in self._scenes.values())
+        if not self.device.is_cuda:
+            # one-lane blocks on the host threads, each with enough slots to pay its wait
+            # at the barriers (a few us on an idle core, far less than a pool hand-off)
+            if self._block_threads > 1:
+                return 1
+            return max(1, min(self._threads, widest // MIN_SLOTS_PER_THREAD))
         sms = self.device.sm_count
         if self._blocks_choice is not None:
             if self._blocks_choice > 1 and self._blocks_choice * nsc > sms:
                 raise ValueError(f"{nsc} scenes x {self._blocks_choice} blocks exceed the "
                                  f"{sms} SMs a scene barrier needs resident")
             return self._blocks_choice
-        widest = max(sc.capacity for sc in self._scenes.values())
         return max(1, min(sms // nsc, -(-widest // self._block_threads)))
 
     def _block_threads_for(self, requested: int | None) -> int:
@@ -774,10 +778,22 @@ class BatchedSolver:
         a["alphas"] = wp.array(np.array([(k + 1) / self.substeps for k in range(self.substeps)],
                                         np.float32), dtype=float, device=dev)
         semi = 1 if self.integrator == "semi_implicit" else 0
-        return wp.launch_tiled(B.scene_steps, dim=[nsc * blocks], block_dim=threads, inputs=[
-            blocks, self.substeps, parity, a["alphas"], self.dt, 1.0 / self.dt,
-            1.0 / self.substeps, semi, self.max_neighbours, self.max_bonds, self._threads,
-            a["x"], a["v"], a["accel"], a["x_local"], a["x_built"], a["kind"], a["mass"],
+        # CUDA: one launch of scenes x blocks; CPU: one launch a host thread, each running
+        # its block of every scene (integer atomics only on the first: plain RMWs there)
+        cpu = not dev.is_cuda
+        atomic_lanes = 1 if cpu else lanes
+        launches = [
+            self._scene_steps_record(nsc if cpu else nsc * blocks, threads, [
+                blocks, b, blocks if cpu else 1, self.substeps, parity, a["alphas"], self.dt,
+                1.0 / self.dt, 1.0 / self.substeps, semi, self.max_neighbours, self.max_bonds,
+                self._threads if cpu else 1, atomic_lanes])
+            for b in range(blocks if cpu else 1)]
+        return self._parallel(launches)
+
+    def _scene_steps_record(self, dim: int, threads: int, head: list):
+        a = self._arrays
+        return wp.launch_tiled(B.scene_steps, dim=[dim], block_dim=threads, inputs=[
+            *head, a["x"], a["v"], a["accel"], a["x_local"], a["x_built"], a["kind"], a["mass"],
             a["rest_density"], a["k_pressure"], a["k_adhesion"], a["viscosity"], a["rho"],
             a["volume"], a["pressure"], a["static_rho"], a["scene"], a["params"],
             a["pose_from_p"], a["pose_from_q"], a["pose_to_p"], a["pose_to_q"], a["stale"],
@@ -786,7 +802,7 @@ class BatchedSolver:
             a["nbr"], a["nnbr"], a["list_bonds"], a["bonds0"], a["nb0"], a["bonds1"],
             a["nb1"], a["overflow"], a["tool_f"], a["flags"], a["tool_start"],
             a["tool_slots"], a["force_out"], a["torque_out"], a["bad"], a["arrived"],
-            a["sense"]], device=dev, record_cmd=True).launch
+            a["sense"]], device=self.device, record_cmd=True).launch
 
     def _host_threads(self, requested: int | None) -> int:
         """Host threads sharing the density and force passes: CPU serial kernels only

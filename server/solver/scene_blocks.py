@@ -46,7 +46,19 @@ if (threadIdx.x == 0 && blocks > 1) {
 }
 __syncthreads();
 #else
-WP_TILE_SYNC();  // Warp's CPU blocks (fibers): the lanes of the one block meet here
+WP_TILE_SYNC();  // Warp's CPU blocks (fibers): the lanes of a block meet here
+if (blocks > 1) {  // one-lane blocks on as many host threads, all running (the solver's pool)
+    if (__atomic_fetch_add(&arrived.data[s], 1, __ATOMIC_ACQ_REL) == blocks - 1) {
+        __atomic_store_n(&arrived.data[s], 0, __ATOMIC_RELAXED);
+        __atomic_store_n(&sense.data[s], 1 - phase, __ATOMIC_RELEASE);
+    } else {
+        while (__atomic_load_n(&sense.data[s], __ATOMIC_ACQUIRE) == phase) {
+#if defined(__x86_64__) || defined(__i386__)
+            __builtin_ia32_pause();
+#endif
+        }
+    }
+}
 #endif
 return 1 - phase;
 """)
@@ -54,8 +66,9 @@ def scene_barrier(
     arrived: wp.array[wp.int32], sense: wp.array[wp.int32], s: int, blocks: int, phase: int
 ) -> int:
     """Every thread of scene s's `blocks` blocks waits here until all have arrived (arrival
-    count and sense flip in global memory, fenced); returns the next phase. A CPU scene is
-    one block: one lane, or Warp's CPU block fibers, which switch here."""
+    count and sense flip in global memory, fenced); returns the next phase. On the CPU a
+    block is one lane (or Warp's CPU block fibers, which switch here) and a scene's blocks
+    are launches on as many host threads, meeting the same way in host memory."""
     ...
 
 
@@ -86,48 +99,56 @@ def sort_scene(
     # (slot_offset.., non-empty slots only; first[] of the scene's end cell marks where they
     # end), each cell's run in ascending slot order as the launch path's stable sort. The
     # counts return to zero (the placement counts them down), as the next sort needs.
+    # Lanes from `lanes` on only meet the barriers (the CPU's host threads: Warp's CPU
+    # atomics are plain read-modify-writes, so one thread sorts).
     lo = p.slot_offset
     c0 = p.cell_offset
     nc = p.nx * p.ny * p.nz + 1  # the scene's cells and its end cell
-    for i in range(lo + lane, p.slot_end, lanes):
-        key = K.slot_sort_key(i, x, x_built, kind, scene, params, stale, nfast)
-        keys[i] = key
-        if key >= 0:
-            wp.atomic_add(counts, key, 1)
+    works = lane < lanes
+    if works:
+        for i in range(lo + lane, p.slot_end, lanes):
+            key = K.slot_sort_key(i, x, x_built, kind, scene, params, stale, nfast)
+            keys[i] = key
+            if key >= 0:
+                wp.atomic_add(counts, key, 1)
     phase = scene_barrier(arrived, sense, s, blocks, phase)
     # exclusive scan of the counts: each lane a contiguous chunk of cells
     chunk = (nc + lanes - 1) // lanes
     c_lo = wp.min(c0 + lane * chunk, c0 + nc)
     c_hi = wp.min(c_lo + chunk, c0 + nc)
-    total = int(0)
-    for c in range(c_lo, c_hi):
-        total += counts[c]
-    scan_part[s * lanes + lane] = total
+    if works:
+        total = int(0)
+        for c in range(c_lo, c_hi):
+            total += counts[c]
+        scan_part[s * lanes + lane] = total
     phase = scene_barrier(arrived, sense, s, blocks, phase)
-    start = lo
-    for k in range(lane):
-        start += scan_part[s * lanes + k]
-    for c in range(c_lo, c_hi):
-        first[c] = start
-        start += counts[c]
+    if works:
+        start = lo
+        for k in range(lane):
+            start += scan_part[s * lanes + k]
+        for c in range(c_lo, c_hi):
+            first[c] = start
+            start += counts[c]
     phase = scene_barrier(arrived, sense, s, blocks, phase)
     # place (any order within a cell: integer atomics), then order each cell's short run
-    for i in range(lo + lane, p.slot_end, lanes):
-        key = keys[i]
-        if key >= 0:
-            order[first[key] + wp.atomic_sub(counts, key, 1) - 1] = i
+    if works:
+        for i in range(lo + lane, p.slot_end, lanes):
+            key = keys[i]
+            if key >= 0:
+                order[first[key] + wp.atomic_sub(counts, key, 1) - 1] = i
     phase = scene_barrier(arrived, sense, s, blocks, phase)
-    for c in range(c0 + lane, c0 + nc - 1, lanes):
-        a = first[c]
-        for q in range(a + 1, first[c + 1]):
-            j = order[q]
-            r = q
-            while r > a:
-                if order[r - 1] < j:
-                    break
-                order[r] = order[r - 1]
-                r -= 1
-            order[r] = j
+    if works:
+        for c in range(c0 + lane, c0 + nc - 1, lanes):
+            a = first[c]
+            for q in range(a + 1, first[c + 1]):
+                j = order[q]
+                r = q
+                while r > a:
+                    if order[r - 1] < j:
+                        break
+                    order[r] = order[r - 1]
+                    r -= 1
+                order[r] = j
     return scene_barrier(arrived, sense, s, blocks, phase)
 
 
@@ -147,7 +168,8 @@ def scene_substep(
     weight: float,
     max_neighbours: int,
     max_bonds: int,
-    overflow_rows: int,
+    overflow_row: int,
+    atomic_lanes: int,
     x: wp.array[wp.vec3],
     v: wp.array[wp.vec3],
     accel: wp.array[wp.vec3],
@@ -200,17 +222,20 @@ def scene_substep(
     sense: wp.array[wp.int32],
 ) -> int:
     # The launch path's substep (grid_keys, sort, density, forces, finish) for scene s
+    # keys and sort (integer atomics) on the first atomic_lanes lanes only
     lo = p.slot_offset
     hi = p.slot_end
-    for i in range(lo + lane, hi, lanes):
-        K.slot_keys(i, x, v, x_local, x_built, kind, scene, params, pose_from_p, pose_from_q,
-                    pose_to_p, pose_to_q, alpha, inv_dt, max_neighbours, nnbr, stale, fast,
-                    nfast, near_fast, fast_bits, sort_now)
+    if lane < atomic_lanes:
+        for i in range(lo + lane, hi, atomic_lanes):
+            K.slot_keys(i, x, v, x_local, x_built, kind, scene, params, pose_from_p,
+                        pose_from_q, pose_to_p, pose_to_q, alpha, inv_dt, max_neighbours, nnbr,
+                        stale, fast, nfast, near_fast, fast_bits, sort_now)
     phase = scene_barrier(arrived, sense, s, blocks, phase)
     # a rebuilding scene bins its current positions; after a relayout the epoch ones
     if K.scene_rebuilds(p, s, stale, nfast) == 1 or unsorted[s] == 1:
-        phase = sort_scene(s, p, lane, lanes, blocks, phase, x, x_built, kind, scene, params,
-                           stale, nfast, keys, counts, first, order, scan_part, arrived, sense)
+        phase = sort_scene(s, p, lane, atomic_lanes, blocks, phase, x, x_built, kind, scene,
+                           params, stale, nfast, keys, counts, first, order, scan_part, arrived,
+                           sense)
         if lane == 0:
             unsorted[s] = 0  # every lane read it before the sort's barriers
     end = first[p.cell_offset + p.nx * p.ny * p.nz]  # past the scene's sorted slots
@@ -225,7 +250,7 @@ def scene_substep(
                           pressure, scene, params, order, first, stale, fast, nfast,
                           near_fast, fast_bits, max_neighbours, nbr, nnbr, list_bonds,
                           max_bonds, bonds_prev, nbonds_prev, bonds_next, nbonds_next,
-                          overflow, s * overflow_rows, accel, tool_f, flags)
+                          overflow, overflow_row, accel, tool_f, flags)
     phase = scene_barrier(arrived, sense, s, blocks, phase)
     # finish: integrate, sum the tool force, clear the scene's per-substep scratch (nobody
     # reads it after the forces pass; the counts are zero again after any sort)
@@ -247,6 +272,8 @@ def scene_substep(
 @wp.kernel
 def scene_steps(
     blocks: int,
+    block0: int,
+    block_step: int,
     substeps: int,
     parity: int,
     alphas: wp.array[float],
@@ -257,6 +284,7 @@ def scene_steps(
     max_neighbours: int,
     max_bonds: int,
     overflow_rows: int,
+    atomic_lanes: int,
     x: wp.array[wp.vec3],
     v: wp.array[wp.vec3],
     accel: wp.array[wp.vec3],
@@ -308,11 +336,16 @@ def scene_steps(
     arrived: wp.array[wp.int32],
     sense: wp.array[wp.int32],
 ):
-    # One launch per step: dim = scenes x blocks, the scene's blocks share its slots.
-    g, thread = wp.tid()
+    # One launch per step on CUDA: dim = scenes x blocks (block0 0, block_step 1). On the
+    # CPU one launch per host thread b: dim = scenes (block0 b, block_step blocks). The
+    # overflow counters have a row per scene and CPU thread (CUDA: one, real atomics).
+    t, thread = wp.tid()
+    g = t * block_step + block0
     s = g // blocks
-    lane = (g % blocks) * wp.block_dim() + thread
+    b = g % blocks
+    lane = b * wp.block_dim() + thread
     lanes = blocks * wp.block_dim()
+    overflow_row = s * overflow_rows + b % overflow_rows
     p = params[s]
     phase = int(0)
     phase += sense[s]  # no block of the scene can flip it before this one arrives
@@ -325,7 +358,8 @@ def scene_steps(
         if (parity + k) % 2 == 0:
             phase = scene_substep(
                 s, p, lane, lanes, blocks, phase, alpha, first_substep, dt, inv_dt, semi_implicit,
-                weight, max_neighbours, max_bonds, overflow_rows, x, v, accel, x_local,
+                weight, max_neighbours, max_bonds, overflow_row, atomic_lanes, x, v, accel,
+                x_local,
                 x_built, kind, mass, rest_density, k_pressure, k_adhesion, viscosity, rho,
                 volume, pressure, static_rho, scene, params, pose_from_p, pose_from_q,
                 pose_to_p, pose_to_q, stale, unsorted, fast, nfast, near_fast, fast_bits,
@@ -335,7 +369,8 @@ def scene_steps(
         else:
             phase = scene_substep(
                 s, p, lane, lanes, blocks, phase, alpha, first_substep, dt, inv_dt, semi_implicit,
-                weight, max_neighbours, max_bonds, overflow_rows, x, v, accel, x_local,
+                weight, max_neighbours, max_bonds, overflow_row, atomic_lanes, x, v, accel,
+                x_local,
                 x_built, kind, mass, rest_density, k_pressure, k_adhesion, viscosity, rho,
                 volume, pressure, static_rho, scene, params, pose_from_p, pose_from_q,
                 pose_to_p, pose_to_q, stale, unsorted, fast, nfast, near_fast, fast_bits,

@@ -1,12 +1,12 @@
 """Scene blocks (whole steps in one launch) against the launch path (issue 2).
 
 Scene blocks run the launch path's per-particle functions phase by phase inside one
-launch, each scene's grid sorted in-block in slot order. On the CPU (one lane a block)
-that must give the launch path's serial results bit for bit, through everything that
-changes a scene's grid or lists: the first epoch, the tool's sweep (fast particles),
-rebuilds, particles added mid-run, and a relayout when another scene leaves. On CUDA the
-same code is compiled into another kernel (the compiler may contract other products), so
-there the runs agree to rounding.
+launch, each scene's grid sorted in-block in slot order. On the CPU (one lane a block, a
+block per host thread) that must give the launch path's serial results bit for bit,
+through everything that changes a scene's grid or lists: the first epoch, the tool's
+sweep (fast particles), rebuilds, particles added mid-run, and a relayout when another
+scene leaves. On CUDA the same code is compiled into another kernel (the compiler may
+contract other products), so there the runs agree to rounding.
 """
 
 from __future__ import annotations
@@ -22,13 +22,15 @@ FIELDS = ("positions", "velocities", "kinds", "bonded", "touching_wall", "tool_f
           "tool_torque", "bond_overflows")
 
 
-def _run(device: str, scene_blocks: bool, steps: int = STEPS, block_threads: int | None = None):
+def _run(device: str, scene_blocks: bool, steps: int = STEPS, block_threads: int | None = None,
+         cpu_threads: int | None = None):
     """Three paper scenes on different tool paths; one gets particles at step 8, one
     leaves at step 16 (the others are copied into a new layout)."""
     spec, geo = paper_scene()
     spec.capacity = len(spec.kinds) + 64
     solver = BatchedSolver(dt=4e-5, substeps=2, device=device, tiled=False,
-                           scene_blocks=scene_blocks, block_threads=block_threads)
+                           scene_blocks=scene_blocks, block_threads=block_threads,
+                           cpu_threads=cpu_threads)
     sids = [solver.add_scene(spec) for _ in range(3)]
     runs: dict[int, list] = {sid: [] for sid in sids}
     for k in range(steps):
@@ -51,9 +53,15 @@ def _run(device: str, scene_blocks: bool, steps: int = STEPS, block_threads: int
     return runs, spec.h
 
 
-def test_scene_blocks_match_the_launch_path(device: str, agree_to_rounding) -> None:
+@pytest.mark.parametrize("cpu_threads", [1, 2], ids=["one-host-thread", "two-host-threads"])
+def test_scene_blocks_match_the_launch_path(device: str, cpu_threads: int,
+                                            agree_to_rounding) -> None:
+    # on the CPU with two host threads, each runs one block of every scene and they meet
+    # at the scene barriers in host memory
+    if device != "cpu" and cpu_threads > 1:
+        pytest.skip("host threads are the CPU's blocks")
     launches, h = _run(device, scene_blocks=False)
-    blocks, _ = _run(device, scene_blocks=True)
+    blocks, _ = _run(device, scene_blocks=True, cpu_threads=cpu_threads)
     end = launches[1][-1]
     assert np.linalg.norm(end.tool_force) > 0.0  # the tool is in the material
     assert end.bonded.any() and end.touching_wall.any()

@@ -8,6 +8,7 @@ scenes' slot ranges device-to-device, bit for bit, and re-captures.
 
 from __future__ import annotations
 
+import ctypes
 import math
 import os
 import warnings
@@ -51,6 +52,17 @@ _SLOT_ARRAYS: dict[str, type] = {
     "fast": wp.int32,  # 1: moved over skin/2 since the epoch (until the next: state too)
 }
 _BOND_ARRAYS = ("bonds0", "bonds1")
+
+def _sched_yield_address() -> int:
+    """libc's sched_yield, for the CPU scene barrier to give the core away while it waits
+    (0 where there is none: it then spins)."""
+    try:
+        return int(ctypes.cast(ctypes.CDLL(None).sched_yield, ctypes.c_void_p).value or 0)
+    except (OSError, AttributeError, TypeError):
+        return 0
+
+
+_SCHED_YIELD = _sched_yield_address()
 
 _IDENTITY_Q = np.array([0.0, 0.0, 0.0, 1.0], dtype=np.float32)
 
@@ -802,7 +814,8 @@ class BatchedSolver:
             a["nbr"], a["nnbr"], a["list_bonds"], a["bonds0"], a["nb0"], a["bonds1"],
             a["nb1"], a["overflow"], a["tool_f"], a["flags"], a["tool_start"],
             a["tool_slots"], a["force_out"], a["torque_out"], a["bad"], a["arrived"],
-            a["sense"]], device=self.device, record_cmd=True).launch
+            a["sense"], _SCHED_YIELD if not self.device.is_cuda else 0],
+            device=self.device, record_cmd=True).launch
 
     def _host_threads(self, requested: int | None) -> int:
         """Host threads sharing the density and force passes: CPU serial kernels only

@@ -52,10 +52,17 @@ if (blocks > 1) {  // one-lane blocks on as many host threads, all running (the 
         __atomic_store_n(&arrived.data[s], 0, __ATOMIC_RELAXED);
         __atomic_store_n(&sense.data[s], 1 - phase, __ATOMIC_RELEASE);
     } else {
+        // spin a few tens of us, then give the core away each round: the partner may be
+        // waiting for it (more runnable threads than cores). yield_fn: libc's sched_yield
+        // (the solver passes its address; a snippet cannot include <sched.h>).
+        signed spins = 0;
         while (__atomic_load_n(&sense.data[s], __ATOMIC_ACQUIRE) == phase) {
-#if defined(__x86_64__) || defined(__i386__)
+#if defined(__x86_64__)
             __builtin_ia32_pause();
 #endif
+            if (++spins > 2000 && yield_fn != 0) {
+                reinterpret_cast<signed (*)(void)>(yield_fn)();  // int: a macro here
+            }
         }
     }
 }
@@ -63,7 +70,8 @@ if (blocks > 1) {  // one-lane blocks on as many host threads, all running (the 
 return 1 - phase;
 """)
 def scene_barrier(
-    arrived: wp.array[wp.int32], sense: wp.array[wp.int32], s: int, blocks: int, phase: int
+    arrived: wp.array[wp.int32], sense: wp.array[wp.int32], s: int, blocks: int, phase: int,
+    yield_fn: wp.uint64,
 ) -> int:
     """Every thread of scene s's `blocks` blocks waits here until all have arrived (arrival
     count and sense flip in global memory, fenced); returns the next phase. On the CPU a
@@ -94,6 +102,7 @@ def sort_scene(
     scan_part: wp.array[wp.int32],
     arrived: wp.array[wp.int32],
     sense: wp.array[wp.int32],
+    yield_fn: wp.uint64,
 ) -> int:
     # Counting sort of the scene's slots into its cells, in its own range of `order`
     # (slot_offset.., non-empty slots only; first[] of the scene's end cell marks where they
@@ -111,7 +120,7 @@ def sort_scene(
             keys[i] = key
             if key >= 0:
                 wp.atomic_add(counts, key, 1)
-    phase = scene_barrier(arrived, sense, s, blocks, phase)
+    phase = scene_barrier(arrived, sense, s, blocks, phase, yield_fn)
     # exclusive scan of the counts: each lane a contiguous chunk of cells
     chunk = (nc + lanes - 1) // lanes
     c_lo = wp.min(c0 + lane * chunk, c0 + nc)
@@ -121,7 +130,7 @@ def sort_scene(
         for c in range(c_lo, c_hi):
             total += counts[c]
         scan_part[s * lanes + lane] = total
-    phase = scene_barrier(arrived, sense, s, blocks, phase)
+    phase = scene_barrier(arrived, sense, s, blocks, phase, yield_fn)
     if works:
         start = lo
         for k in range(lane):
@@ -129,14 +138,14 @@ def sort_scene(
         for c in range(c_lo, c_hi):
             first[c] = start
             start += counts[c]
-    phase = scene_barrier(arrived, sense, s, blocks, phase)
+    phase = scene_barrier(arrived, sense, s, blocks, phase, yield_fn)
     # place (any order within a cell: integer atomics), then order each cell's short run
     if works:
         for i in range(lo + lane, p.slot_end, lanes):
             key = keys[i]
             if key >= 0:
                 order[first[key] + wp.atomic_sub(counts, key, 1) - 1] = i
-    phase = scene_barrier(arrived, sense, s, blocks, phase)
+    phase = scene_barrier(arrived, sense, s, blocks, phase, yield_fn)
     if works:
         for c in range(c0 + lane, c0 + nc - 1, lanes):
             a = first[c]
@@ -149,7 +158,7 @@ def sort_scene(
                     order[r] = order[r - 1]
                     r -= 1
                 order[r] = j
-    return scene_barrier(arrived, sense, s, blocks, phase)
+    return scene_barrier(arrived, sense, s, blocks, phase, yield_fn)
 
 
 @wp.func
@@ -220,6 +229,7 @@ def scene_substep(
     bad: wp.array[wp.int32],
     arrived: wp.array[wp.int32],
     sense: wp.array[wp.int32],
+    yield_fn: wp.uint64,
 ) -> int:
     # The launch path's substep (grid_keys, sort, density, forces, finish) for scene s
     # keys and sort (integer atomics) on the first atomic_lanes lanes only
@@ -230,12 +240,12 @@ def scene_substep(
             K.slot_keys(i, x, v, x_local, x_built, kind, scene, params, pose_from_p,
                         pose_from_q, pose_to_p, pose_to_q, alpha, inv_dt, max_neighbours, nnbr,
                         stale, fast, nfast, near_fast, fast_bits, sort_now)
-    phase = scene_barrier(arrived, sense, s, blocks, phase)
+    phase = scene_barrier(arrived, sense, s, blocks, phase, yield_fn)
     # a rebuilding scene bins its current positions; after a relayout the epoch ones
     if K.scene_rebuilds(p, s, stale, nfast) == 1 or unsorted[s] == 1:
         phase = sort_scene(s, p, lane, atomic_lanes, blocks, phase, x, x_built, kind, scene,
                            params, stale, nfast, keys, counts, first, order, scan_part, arrived,
-                           sense)
+                           sense, yield_fn)
         if lane == 0:
             unsorted[s] = 0  # every lane read it before the sort's barriers
     end = first[p.cell_offset + p.nx * p.ny * p.nz]  # past the scene's sorted slots
@@ -244,14 +254,14 @@ def scene_substep(
                            order, first, stale, fast, nfast, near_fast, fast_bits,
                            max_neighbours, nbr, nnbr, x_built, static_rho, rho, volume,
                            pressure)
-    phase = scene_barrier(arrived, sense, s, blocks, phase)
+    phase = scene_barrier(arrived, sense, s, blocks, phase, yield_fn)
     for q in range(lo + lane, end, lanes):
         K.particle_forces(order[q], x, v, kind, mass, k_adhesion, viscosity, rho, volume,
                           pressure, scene, params, order, first, stale, fast, nfast,
                           near_fast, fast_bits, max_neighbours, nbr, nnbr, list_bonds,
                           max_bonds, bonds_prev, nbonds_prev, bonds_next, nbonds_next,
                           overflow, overflow_row, accel, tool_f, flags)
-    phase = scene_barrier(arrived, sense, s, blocks, phase)
+    phase = scene_barrier(arrived, sense, s, blocks, phase, yield_fn)
     # finish: integrate, sum the tool force, clear the scene's per-substep scratch (nobody
     # reads it after the forces pass; the counts are zero again after any sort)
     for i in range(lo + lane, hi, lanes):
@@ -266,7 +276,7 @@ def scene_substep(
                       weight, first_substep, force_out, torque_out, bad)
         stale[s] = 0
         nfast[s] = 0
-    return scene_barrier(arrived, sense, s, blocks, phase)
+    return scene_barrier(arrived, sense, s, blocks, phase, yield_fn)
 
 
 @wp.kernel
@@ -335,6 +345,7 @@ def scene_steps(
     bad: wp.array[wp.int32],
     arrived: wp.array[wp.int32],
     sense: wp.array[wp.int32],
+    yield_fn: wp.uint64,
 ):
     # One launch per step on CUDA: dim = scenes x blocks (block0 0, block_step 1). On the
     # CPU one launch per host thread b: dim = scenes (block0 b, block_step blocks). The
@@ -365,7 +376,7 @@ def scene_steps(
                 pose_to_p, pose_to_q, stale, unsorted, fast, nfast, near_fast, fast_bits,
                 sort_now, keys, counts, first, order, scan_part, nbr, nnbr, list_bonds,
                 bonds0, nb0, bonds1, nb1, overflow, tool_f, flags, tool_start, tool_slots,
-                force_out, torque_out, bad, arrived, sense)
+                force_out, torque_out, bad, arrived, sense, yield_fn)
         else:
             phase = scene_substep(
                 s, p, lane, lanes, blocks, phase, alpha, first_substep, dt, inv_dt, semi_implicit,
@@ -376,4 +387,4 @@ def scene_steps(
                 pose_to_p, pose_to_q, stale, unsorted, fast, nfast, near_fast, fast_bits,
                 sort_now, keys, counts, first, order, scan_part, nbr, nnbr, list_bonds,
                 bonds1, nb1, bonds0, nb0, overflow, tool_f, flags, tool_start, tool_slots,
-                force_out, torque_out, bad, arrived, sense)
+                force_out, torque_out, bad, arrived, sense, yield_fn)

@@ -41,10 +41,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-reference", action="store_true", help="skip Warp's example")
     parser.add_argument("--tiled", default="auto", choices=("auto", "on", "off"),
                         help="CUDA 32-lane passes: by layout size (auto), always, never")
-    parser.add_argument("--shape", default="launches", choices=("launches", "blocks"),
+    parser.add_argument("--shape", default="auto", choices=("auto", "launches", "blocks"),
                         help="launches: one launch per phase of each substep; blocks: whole "
                              "steps in one launch, each scene's blocks through all phases "
-                             "(paper and batch cases)")
+                             "(paper and batch cases); auto: the solver's choice (blocks on "
+                             "the CPU where the scenes fit them)")
     parser.add_argument("--skin", type=_skin_fraction, default=None,
                         help="neighbour-list skin, a fraction of the search radius in (0, 1] "
                              "(default: the solver's, 0.1)")
@@ -141,8 +142,9 @@ def run(args: argparse.Namespace) -> int:
         if args.shape == "blocks" and not (name == "paper" or name.startswith("batch")):
             _log(f"[bench] {name}: skipped, --shape blocks steps paper-sized scenes only")
             continue
+        shape = {"auto": None, "launches": False, "blocks": True}[args.shape]
         case = build_case(name, device.alias, args.substeps, tiled=tiled, skin=args.skin,
-                          scene_blocks=args.shape == "blocks")
+                          scene_blocks=shape)
         step = [0]
 
         def call(case=case, step=step) -> None:

@@ -66,7 +66,8 @@ def profile_case(name: str, device: str, calls: int = 30, tiled: bool | None = N
                  warmup_steps: int = 400, graph: bool = True) -> dict[str, float]:
     from .scenes import build_case  # noqa: PLC0415
 
-    case = build_case(name, device, substeps=1, tiled=tiled)
+    # the launch path's ops (scene blocks are one op a step)
+    case = build_case(name, device, substeps=1, tiled=tiled, scene_blocks=False)
     solver = case.solver
     dev = wp.get_device(device)
     times: dict[str, list[float]] = defaultdict(list)

@@ -156,7 +156,7 @@ class BatchedSolver:
         cpu_threads: int | None = None,
         tile_lanes: int | None = None,
         neighbour_skin: float = NEIGHBOUR_SKIN,
-        scene_blocks: bool = False,
+        scene_blocks: bool | None = None,
         blocks_per_scene: int | None = None,
         block_threads: int | None = None,
     ) -> None:
@@ -176,10 +176,14 @@ class BatchedSolver:
         self.device_name = self.device.alias
         self.use_graph = use_graph and self.device.is_cuda
         self._tiled_choice = tiled  # None: CUDA by layout size (TILED_MAX_SLOTS), CPU serial
-        # whole steps in one launch, each scene's blocks through all phases (scene_blocks.py)
-        self.scene_blocks = bool(scene_blocks)
+        # whole steps in one launch, each scene's blocks through all phases (scene_blocks.py).
+        # None: on the CPU whenever every scene fits them and no tiled choice was made (two
+        # host threads meet at barriers instead of handing each pass off: 1.6-1.7x Warp's
+        # example against the launch path's 1.05-1.23x in alternate quiet runs); on CUDA
+        # not until measured there (docs/solver-performance.md).
+        self._scene_blocks_choice = scene_blocks
         if blocks_per_scene is not None and not (
-                self.scene_blocks and self.device.is_cuda and blocks_per_scene >= 1):
+                scene_blocks is True and self.device.is_cuda and blocks_per_scene >= 1):
             raise ValueError("blocks_per_scene needs scene_blocks=True on CUDA and is >= 1")
         self._blocks_choice = blocks_per_scene
         self._block_threads = self._block_threads_for(block_threads)
@@ -387,7 +391,7 @@ class BatchedSolver:
         cap = n if spec.capacity is None else int(spec.capacity)
         if cap < n or cap < 1:
             raise BudgetExceeded(f"capacity {cap} < {n} particles")
-        if self.scene_blocks and cap > EPOCH_GRID_MAX_SLOTS:
+        if self._scene_blocks_choice is True and cap > EPOCH_GRID_MAX_SLOTS:
             raise ValueError(f"scene_blocks steps scenes of up to {EPOCH_GRID_MAX_SLOTS} "
                              f"slots, not {cap}: use the launch path (scene_blocks=False)")
         if not (0.0 < spec.adhesion_a < spec.adhesion_b):
@@ -746,6 +750,15 @@ class BatchedSolver:
                 a["sort_now"], finish_threads]))
         return ops
 
+    @property
+    def scene_blocks(self) -> bool:
+        """Whether this layout steps as scene blocks (else one launch per phase)."""
+        choice = self._scene_blocks_choice
+        if choice is not None:
+            return choice
+        return (not self.device.is_cuda and self._tiled_choice is None
+                and all(sc.capacity <= EPOCH_GRID_MAX_SLOTS for sc in self._scenes.values()))
+
     def _blocks_per_scene(self) -> int:
         """Scene blocks: blocks a scene, several only while all fit one per SM (a scene
         barrier waits for blocks that must be running), at most one slot a thread."""
@@ -770,9 +783,9 @@ class BatchedSolver:
         # shares, the in-block sort and the barriers as CUDA runs them
         if requested is None:
             return B.THREADS if self.device.is_cuda else 1
-        if not self.scene_blocks or not 1 <= requested <= 1024:
-            raise ValueError(f"block_threads needs scene_blocks=True and is 1-1024, "
-                             f"not {requested}")
+        if self._scene_blocks_choice is False or not 1 <= requested <= 1024:
+            raise ValueError(f"block_threads needs scene blocks (not scene_blocks=False) "
+                             f"and is 1-1024, not {requested}")
         if requested > 1 and not self.device.is_cuda and not wp.config.enable_cpu_blocks:
             raise ValueError("block_threads > 1 on CPU needs wp.config.enable_cpu_blocks = True")
         return int(requested)

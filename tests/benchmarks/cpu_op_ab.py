@@ -29,7 +29,9 @@ from solver_copy import old_and_new  # noqa: E402
 solvers = {}
 for name, mod in old_and_new(old_dir).items():
     spec, geo = paper_scene()
-    s = mod.BatchedSolver(dt=4e-5, substeps=1, device="cpu", cpu_threads=1)
+    # the launch path's ops (a copy from before scene blocks has no such parameter)
+    shape = {"scene_blocks": False} if name == "fillsim.server.solver" else {}
+    s = mod.BatchedSolver(dt=4e-5, substeps=1, device="cpu", cpu_threads=1, **shape)
     sid = s.add_scene(spec)
     for k in range(warmup):
         s.set_tool_pose(sid, paper_tool_path(geo, k // 10), (0, 0, 0, 1))

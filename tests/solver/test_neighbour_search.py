@@ -1,6 +1,7 @@
 """The neighbour search misses no pair (issue 2: Verlet lists, fast particles, grid sort).
 
-Between epochs the grid keeps every particle at its epoch position and is sorted only when
+The launch path's machinery (scene blocks give its bits: test_scene_blocks.py). Between
+epochs the grid keeps every particle at its epoch position and is sorted only when
 a scene rebuilds its lists; fast particles (moved over half the skin) are found through the
 scene's fast bits, everyone else through lists or the epoch grid. These tests hold that
 machinery to what it must equal: the eqn 6 density summed over all pairs by brute force,
@@ -89,7 +90,8 @@ def test_density_equals_the_all_pairs_sum_with_fast_particles(device: str, grid_
     grid_mode(epoch_grid)
     spec, geo = paper_scene()
     h = float(spec.h)
-    solver = BatchedSolver(dt=4e-5, substeps=1, device=device, use_graph=False)
+    solver = BatchedSolver(dt=4e-5, substeps=1, device=device, use_graph=False,
+                           scene_blocks=False)  # the launch path, op by op
     sid = solver.add_scene(spec)
     check = _DensityCheck(sid, h)
     # the bench's stirring (a revolution in 400 steps): the tool outruns its lists' skin
@@ -116,7 +118,7 @@ def test_sorting_the_grid_every_substep_gives_the_same_bytes(device: str) -> Non
     snaps = []
     for force_sort in (False, True):
         spec, geo = paper_scene()
-        solver = BatchedSolver(dt=4e-5, substeps=1, device=device)
+        solver = BatchedSolver(dt=4e-5, substeps=1, device=device, scene_blocks=False)
         sid = solver.add_scene(spec)
         for k in range(150):
             if force_sort:
@@ -137,7 +139,7 @@ def test_scenes_of_both_grid_modes_batched_equal_alone(device: str, monkeypatch)
     monkeypatch.setattr(batched, "EPOCH_GRID_MAX_SLOTS", 2000)
 
     def run(with_others: bool) -> bytes:
-        solver = BatchedSolver(dt=4e-5, substeps=2, device=device)
+        solver = BatchedSolver(dt=4e-5, substeps=2, device=device, scene_blocks=False)
         others = []
         if with_others:
             others.append(solver.add_scene(paper_scene()[0]))

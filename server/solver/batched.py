@@ -53,6 +53,7 @@ _SLOT_ARRAYS: dict[str, type] = {
 }
 _BOND_ARRAYS = ("bonds0", "bonds1")
 
+
 def _sched_yield_address() -> int:
     """libc's sched_yield, for the CPU scene barrier to give the core away while it waits
     (0 where there is none: it then spins)."""
@@ -798,10 +799,11 @@ class BatchedSolver:
         threads = self._block_threads
         nsc = len(self._scenes)
         lanes = blocks * threads
-        a["scan_part"] = wp.zeros(nsc * lanes, dtype=wp.int32, device=dev)
-        # the float32 values the launch path passes, bit for bit
-        a["alphas"] = wp.array(np.array([(k + 1) / self.substeps for k in range(self.substeps)],
-                                        np.float32), dtype=float, device=dev)
+        if "scan_part" not in a:  # once a layout (both parities' launches share them)
+            a["scan_part"] = wp.zeros(nsc * lanes, dtype=wp.int32, device=dev)
+            # the float32 values the launch path passes, bit for bit
+            alphas = [(k + 1) / self.substeps for k in range(self.substeps)]
+            a["alphas"] = wp.array(np.array(alphas, np.float32), dtype=float, device=dev)
         semi = 1 if self.integrator == "semi_implicit" else 0
         # CUDA: one launch of scenes x blocks; CPU: one launch a host thread, each running
         # its block of every scene (integer atomics only on the first: plain RMWs there)

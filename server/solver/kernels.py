@@ -238,15 +238,15 @@ def slot_keys(
     fast_bits: wp.array[wp.uint32],
     sort_now: wp.array[wp.int32],
 ):
-    # First launch of a substep, one thread per slot: place TOOL particles from the pose;
-    # flag the particle FAST once it has moved more than half the skin since its scene's
-    # lists were built, and keep it fast until the next epoch (a skipped list entry's bond
-    # bit is then never read again). A fast particle sets its bit in the scene's fast bits
-    # (how the others find it: the grid holds epoch positions) and marks the cells its
-    # search ball reaches (a particle there may have it within r_search without having it
-    # in its list); a scene whose list overflowed is flagged stale. A scene that will
-    # rebuild (stale, or too many fast) asks for the grid sort (sort_now). Integer atomics
-    # and idempotent stores give the same result in any thread order: deterministic.
+    # First of a substep, per slot (grid_keys; the keys phase of scene blocks): place TOOL particles
+    # from the pose; flag the particle FAST once it has moved more than half the skin since its
+    # scene's lists were built, and keep it fast until the next epoch (a skipped list entry's bond
+    # bit is then never read again). A fast particle sets its bit in the scene's fast bits (how the
+    # others find it: the grid holds epoch positions) and marks the cells its search ball reaches (a
+    # particle there may have it within r_search without having it in its list); a scene whose list
+    # overflowed is flagged stale. A scene that will rebuild (stale, or too many fast) asks for the
+    # grid sort (sort_now). Integer atomics and idempotent stores give the same result in any thread
+    # order: deterministic.
     ki = kind[i]
     if ki == KIND_EMPTY:
         fast[i] = 0

@@ -15,7 +15,9 @@ per particle (the CPU's path). Only scenes of the epoch grid (<= EPOCH_GRID_MAX_
 run here: their grids are sorted only when they rebuild.
 
 A scene barrier across blocks needs all of the scene's blocks resident at once: the solver
-gives a scene several blocks only while all blocks of the launch fit one per SM.
+gives a scene several blocks only while all blocks of the launch fit one per SM. On the
+CPU a scene's blocks are the solver's host threads, one launch each (Warp runs a CPU
+launch's blocks one after another), meeting at the same barrier in host memory.
 """
 
 from __future__ import annotations
@@ -231,7 +233,7 @@ def scene_substep(
     sense: wp.array[wp.int32],
     yield_fn: wp.uint64,
 ) -> int:
-    # The launch path's substep (grid_keys, sort, density, forces, finish) for scene s
+    # The launch path's substep (grid_keys, sort, density, forces, finish) for scene s;
     # keys and sort (integer atomics) on the first atomic_lanes lanes only
     lo = p.slot_offset
     hi = p.slot_end

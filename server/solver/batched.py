@@ -767,8 +767,9 @@ class BatchedSolver:
         widest = max(sc.capacity for sc in self._scenes.values())
         if not self.device.is_cuda:
             # one-lane blocks on the host threads, each with enough slots to pay its wait
-            # at the barriers (a few us on an idle core, far less than a pool hand-off)
-            if self._block_threads > 1:
+            # at the barriers (a few us on an idle core, far less than a pool hand-off);
+            # with a scene for every thread, each thread steps whole scenes: no barrier
+            if self._block_threads > 1 or nsc >= self._threads:
                 return 1
             return max(1, min(self._threads, widest // MIN_SLOTS_PER_THREAD))
         sms = self.device.sm_count
@@ -805,16 +806,23 @@ class BatchedSolver:
             alphas = [(k + 1) / self.substeps for k in range(self.substeps)]
             a["alphas"] = wp.array(np.array(alphas, np.float32), dtype=float, device=dev)
         semi = 1 if self.integrator == "semi_implicit" else 0
-        # CUDA: one launch of scenes x blocks; CPU: one launch a host thread, each running
-        # its block of every scene (integer atomics only on the first: plain RMWs there)
-        cpu = not dev.is_cuda
-        atomic_lanes = 1 if cpu else lanes
-        launches = [
-            self._scene_steps_record(nsc if cpu else nsc * blocks, threads, [
-                blocks, b, blocks if cpu else 1, self.substeps, parity, a["alphas"], self.dt,
-                1.0 / self.dt, 1.0 / self.substeps, semi, self.max_neighbours, self.max_bonds,
-                self._threads if cpu else 1, atomic_lanes])
-            for b in range(blocks if cpu else 1)]
+        # CUDA: one launch of scenes x blocks. CPU: one launch a host thread, each running
+        # its block of every scene (integer atomics only on the first: plain RMWs there),
+        # or, one block a scene, its share of the scenes (thread k: k, k + threads, ...).
+        head = [self.substeps, parity, a["alphas"], self.dt, 1.0 / self.dt,
+                1.0 / self.substeps, semi, self.max_neighbours, self.max_bonds]
+        if dev.is_cuda:
+            return self._scene_steps_record(nsc * blocks, threads,
+                                            [blocks, 0, 1, *head, 1, lanes])
+        rows = self._threads
+        if blocks > 1:
+            launches = [self._scene_steps_record(nsc, threads, [blocks, b, blocks, *head, rows, 1])
+                        for b in range(blocks)]
+        else:
+            share = min(self._threads, nsc)
+            launches = [self._scene_steps_record(-(-(nsc - k) // share), threads,
+                                                 [1, k, share, *head, rows, 1])
+                        for k in range(share)]
         return self._parallel(launches)
 
     def _scene_steps_record(self, dim: int, threads: int, head: list):

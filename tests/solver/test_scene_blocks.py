@@ -53,11 +53,13 @@ def _run(device: str, scene_blocks: bool, steps: int = STEPS, block_threads: int
     return runs, spec.h
 
 
-@pytest.mark.parametrize("cpu_threads", [1, 2], ids=["one-host-thread", "two-host-threads"])
+@pytest.mark.parametrize("cpu_threads", [1, 2, 4],
+                         ids=["one-host-thread", "a-scene-a-thread", "blocks-on-threads"])
 def test_scene_blocks_match_the_launch_path(device: str, cpu_threads: int,
                                             agree_to_rounding) -> None:
-    # on the CPU with two host threads, each runs one block of every scene and they meet
-    # at the scene barriers in host memory
+    # CPU, 3 scenes then 2: on two host threads each steps whole scenes; on four, more
+    # threads than scenes, two threads each run one block of every scene and meet at the
+    # scene barriers in host memory
     if device != "cpu" and cpu_threads > 1:
         pytest.skip("host threads are the CPU's blocks")
     launches, h = _run(device, scene_blocks=False)

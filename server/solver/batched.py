@@ -889,7 +889,7 @@ class BatchedSolver:
 
     def _capture(self, parity: int, ops: list):
         dev = self.device
-        for mod in (K, B):
+        for mod in (B,) if self.scene_blocks else (K,):  # only the module the graph runs
             wp.load_module(mod, device=dev)
         # warm the sort's scratch memory outside the capture (no simulation state touched)
         T = self._total

@@ -39,6 +39,7 @@ import time
 import numpy as np
 import warp as wp
 from fillsim.server.solver.constants import poly6_constant, spiky_gradient_constant
+from fillsim.server.solver.scene_blocks import scene_barrier  # the solver's scene blocks' own
 
 THREADS = 256  # threads per block on CUDA by default (Warp's CPU blocks are one lane)
 MAX_NBR = 64
@@ -52,33 +53,6 @@ MU = 0.1  # Pa s
 DT = 4.0e-5  # s
 SUBSTEPS = 10
 LATTICE = (14, 14, 15)  # 2 940 particles: the paper scene's count
-
-
-@wp.func_native("""
-#if defined(__CUDA_ARCH__)
-__syncthreads();
-if (threadIdx.x == 0 && blocks > 1) {
-    __threadfence();  // this block's writes visible before it counts as arrived
-    if (atomicAdd(&arrived.data[s], 1) == blocks - 1) {
-        atomicExch(&arrived.data[s], 0);
-        __threadfence();
-        atomicExch(&sense.data[s], 1 - phase);
-    } else {
-        while (atomicAdd(&sense.data[s], 0) == phase) {}
-    }
-    __threadfence();
-}
-__syncthreads();
-#endif
-return 1 - phase;
-""")
-def scene_barrier(
-    arrived: wp.array[wp.int32], sense: wp.array[wp.int32], s: int, blocks: int, phase: int
-) -> int:
-    """Every thread of the scene's `blocks` blocks waits here for the others' writes; returns
-    the next phase (a CPU block is one lane, and CPU scenes have one block: nothing to wait
-    for)."""
-    ...
 
 
 @wp.func
@@ -136,12 +110,13 @@ def block_steps(
         block_worst = wp.tile_max(wp.tile(moved))[0]
         if lane == 0:
             partial[s, b] = block_worst
-        phase = scene_barrier(arrived, sense, s, blocks, phase)
+        phase = scene_barrier(arrived, sense, s, blocks, phase, wp.uint64(0))
         worst = float(0.0)
         for k in range(blocks):
             worst = wp.max(worst, partial[s, k])
         rebuild = worst > half_skin2 or built[s] == 0
-        phase = scene_barrier(arrived, sense, s, blocks, phase)  # built[s] read by all
+        # built[s] read by all before anyone sets it
+        phase = scene_barrier(arrived, sense, s, blocks, phase, wp.uint64(0))
         if rebuild:
             for i in range(first, n, bd):
                 xi = x[s, i]
@@ -154,13 +129,13 @@ def block_steps(
                         c += 1
                 nnbr[s, i] = wp.min(c, MAX_NBR)
             # every list from the same positions before they move on
-            phase = scene_barrier(arrived, sense, s, blocks, phase)
+            phase = scene_barrier(arrived, sense, s, blocks, phase, wp.uint64(0))
             for i in range(first, n, bd):
                 x_built[s, i] = x[s, i]
             if first == 0:
                 built[s] = 1
                 rebuilds[s] = rebuilds[s] + 1
-        phase = scene_barrier(arrived, sense, s, blocks, phase)
+        phase = scene_barrier(arrived, sense, s, blocks, phase, wp.uint64(0))
         # density (eqn 6) and repulsive-only pressure
         for i in range(first, n, bd):
             xi = x[s, i]
@@ -170,7 +145,7 @@ def block_steps(
                 r_sum += poly6(wp.dot(d, d), h2, c_poly6)
             rho[s, i] = mass * r_sum
             pressure[s, i] = wp.max(k_p * (mass * r_sum - rest), 0.0)
-        phase = scene_barrier(arrived, sense, s, blocks, phase)
+        phase = scene_barrier(arrived, sense, s, blocks, phase, wp.uint64(0))
         # pressure (eqn 5) and viscosity (eqn 4) force densities, then a = f / rho + g
         for i in range(first, n, bd):
             xi = x[s, i]
@@ -189,7 +164,7 @@ def block_steps(
                 # viscosity Laplacian constant = the spiky gradient's in 3-D (constants.py)
                 f += (mu * vol_j * c_spiky * hr) * (v[s, j] - vi)
             a[s, i] = f / rho[s, i] + gravity
-        phase = scene_barrier(arrived, sense, s, blocks, phase)
+        phase = scene_barrier(arrived, sense, s, blocks, phase, wp.uint64(0))
         # semi-implicit Euler inside the box (velocity into a wall dropped)
         for i in range(first, n, bd):
             vi = v[s, i] + dt * a[s, i]
@@ -203,7 +178,7 @@ def block_steps(
                     vi[c] = wp.min(vi[c], 0.0)
             v[s, i] = vi
             x[s, i] = xi
-        phase = scene_barrier(arrived, sense, s, blocks, phase)
+        phase = scene_barrier(arrived, sense, s, blocks, phase, wp.uint64(0))
 
 
 class BlockProbe:

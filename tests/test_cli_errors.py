@@ -190,6 +190,16 @@ def test_bench_refuses_an_unknown_warp_device():
             "fillsim bench:", "'nope'", "available: cpu")
 
 
+def test_bench_refuses_blocks_per_scene_it_cannot_use():
+    # blocks a scene are a CUDA launch shape: on the CPU, or without --shape blocks, they
+    # would be ignored, so they are refused before any kernel compiles
+    refused(fillsim("bench", "--device", "cpu", "--cases", "paper", "--shape", "blocks",
+                    "--blocks-per-scene", "2"), 2,
+            "fillsim bench:", "--blocks-per-scene needs --shape blocks on a CUDA device")
+    refused(fillsim("bench", "--device", "cpu", "--cases", "paper", "--blocks-per-scene", "0"),
+            2, "--blocks-per-scene", "must be a whole number >= 1, not '0'")
+
+
 def test_bench_refuses_cuda_on_a_machine_without_a_gpu():
     import warp as wp
 

@@ -46,9 +46,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "steps in one launch, each scene's blocks through all phases "
                              "(paper and batch cases); auto: the solver's choice (blocks on "
                              "the CPU where the scenes fit them)")
+    parser.add_argument("--blocks-per-scene", type=_positive_int, default=None,
+                        help="with --shape blocks on CUDA: thread blocks a scene (default: "
+                             "SMs / scenes, at most one slot a thread)")
     parser.add_argument("--skin", type=_skin_fraction, default=None,
                         help="neighbour-list skin, a fraction of the search radius in (0, 1] "
                              "(default: the solver's, 0.1)")
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, not {text!r}")
+    return value
 
 
 def _skin_fraction(text: str) -> float:
@@ -129,6 +142,9 @@ def run(args: argparse.Namespace) -> int:
             return 2
     wp.init()
     device = wp.get_device(args.device)
+    if args.blocks_per_scene is not None and not (args.shape == "blocks" and device.is_cuda):
+        _log("fillsim bench: --blocks-per-scene needs --shape blocks on a CUDA device")
+        return 2
     names = [c.strip() for c in args.cases.split(",") if c.strip()]
     unknown = [c for c in names if c not in CASES]
     if unknown:
@@ -144,7 +160,7 @@ def run(args: argparse.Namespace) -> int:
             continue
         shape = {"auto": None, "launches": False, "blocks": True}[args.shape]
         case = build_case(name, device.alias, args.substeps, tiled=tiled, skin=args.skin,
-                          scene_blocks=shape)
+                          scene_blocks=shape, blocks_per_scene=args.blocks_per_scene)
         step = [0]
 
         def call(case=case, step=step) -> None:

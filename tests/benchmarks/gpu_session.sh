@@ -62,7 +62,9 @@ bench_copy .basesrv base "${BASE_COMMIT:-base}"
 bench_copy .expsrv exp "${EXP_COMMIT:-experiment}"
 # design questions, cheapest first: the list skin (0.1 by default; the CPU's best is
 # 0.05-0.1) and the 32-lane passes at batch32's 94k slots (auto: one thread per particle)
-for variant in "paper,batch32 --skin 0.05" "paper,batch32 --skin 0.2" "batch32 --tiled on"; do
+for variant in "paper --shape blocks --blocks-per-scene 4" \
+    "paper --shape blocks --blocks-per-scene 32" "paper,batch32 --skin 0.05" \
+    "paper,batch32 --skin 0.2" "batch32 --tiled on"; do
   room 45 || break
   tag=$(echo "$variant" | tr -cd 'a-z0-9.')
   mkdir -p "$OUT/$tag"

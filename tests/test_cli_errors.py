@@ -197,7 +197,7 @@ def test_bench_refuses_blocks_per_scene_it_cannot_use():
                     "--blocks-per-scene", "2"), 2,
             "fillsim bench:", "--blocks-per-scene needs --shape blocks on a CUDA device")
     refused(fillsim("bench", "--device", "cpu", "--cases", "paper", "--blocks-per-scene", "0"),
-            2, "--blocks-per-scene", "must be a whole number >= 1, not '0'")
+            2, "--blocks-per-scene", "expected a whole number >= 1, not '0'")
 
 
 def test_bench_refuses_cuda_on_a_machine_without_a_gpu():

@@ -21,6 +21,8 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
+from fillsim.arguments import whole_number
+
 CASES = ("paper", "30k", "300k", "1m", "batch8", "batch32")
 REPO = Path(__file__).resolve().parents[2]
 
@@ -46,22 +48,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "steps in one launch, each scene's blocks through all phases "
                              "(paper and batch cases); auto: the solver's choice (blocks on "
                              "the CPU where the scenes fit them)")
-    parser.add_argument("--blocks-per-scene", type=_positive_int, default=None,
+    parser.add_argument("--blocks-per-scene", type=whole_number(1), default=None,
                         help="with --shape blocks on CUDA: thread blocks a scene (default: "
                              "SMs / scenes, at most one slot a thread)")
     parser.add_argument("--skin", type=_skin_fraction, default=None,
                         help="neighbour-list skin, a fraction of the search radius in (0, 1] "
                              "(default: the solver's, 0.1)")
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, not {text!r}")
-    return value
 
 
 def _skin_fraction(text: str) -> float:

@@ -1,8 +1,10 @@
 """BatchedSolver: K independent SPH scenes stepped by one sequence of Warp launches.
 
 All scenes live in one set of flat per-slot arrays, each scene a contiguous slot range,
-each with its own uniform grid (a range of global cell ids). On CUDA a step() is one CUDA
-graph replay, captured once per layout. Adding or removing a scene copies the other
+each with its own uniform grid (a range of global cell ids). A step runs as one launch per
+phase of each substep (kernels.py) or as scene blocks, one launch for the whole step
+(scene_blocks.py; the CPU's default). On CUDA a step() is one CUDA graph replay, captured
+once per layout. Adding or removing a scene copies the other
 scenes' slot ranges device-to-device, bit for bit, and re-captures.
 """
 
@@ -889,22 +891,24 @@ class BatchedSolver:
 
     def _capture(self, parity: int, ops: list):
         dev = self.device
-        for mod in (B,) if self.scene_blocks else (K,):  # only the module the graph runs
-            wp.load_module(mod, device=dev)
-        # warm the sort's scratch memory outside the capture (no simulation state touched)
-        T = self._total
-        scratch_k = wp.zeros(2 * T, dtype=wp.int32, device=dev)
-        scratch_v = wp.zeros(2 * T, dtype=wp.int32, device=dev)
-        wp.utils.radix_sort_pairs(scratch_k, scratch_v, T, 0, self._key_bits)
-        scratch_c = wp.zeros_like(self._arrays["counts"])
-        wp.utils.array_scan(scratch_c, wp.zeros_like(scratch_c), inclusive=False)
+        if self.scene_blocks:  # one kernel, its own sort: nothing else to warm
+            wp.load_module(B, device=dev)
+        else:
+            wp.load_module(K, device=dev)
+            # warm the sort's scratch memory outside the capture (no simulation state)
+            T = self._total
+            scratch_k = wp.zeros(2 * T, dtype=wp.int32, device=dev)
+            scratch_v = wp.zeros(2 * T, dtype=wp.int32, device=dev)
+            wp.utils.radix_sort_pairs(scratch_k, scratch_v, T, 0, self._key_bits)
+            scratch_c = wp.zeros_like(self._arrays["counts"])
+            wp.utils.array_scan(scratch_c, wp.zeros_like(scratch_c), inclusive=False)
         wp.synchronize_device(dev)
         try:
             with wp.ScopedCapture(device=dev) as cap:
                 for op in ops:
                     op()
         except Exception as exc:
-            if not self._conditional_sort:
+            if not self._conditional_sort or self.scene_blocks:  # scene blocks have no such node
                 raise
             # conditional graph nodes need CUDA 12.4+ (driver and Warp's runtime): sort
             # every substep instead, same results (the grid holds epoch positions)

@@ -368,25 +368,21 @@ def scene_steps(
         if k == 0:
             first_substep = 1
         # the bond lists alternate: a substep reads the previous one's and writes the other
-        if (parity + k) % 2 == 0:
-            phase = scene_substep(
-                s, p, lane, lanes, blocks, phase, alpha, first_substep, dt, inv_dt, semi_implicit,
-                weight, max_neighbours, max_bonds, overflow_row, atomic_lanes, x, v, accel,
-                x_local,
-                x_built, kind, mass, rest_density, k_pressure, k_adhesion, viscosity, rho,
-                volume, pressure, static_rho, scene, params, pose_from_p, pose_from_q,
-                pose_to_p, pose_to_q, stale, unsorted, fast, nfast, near_fast, fast_bits,
-                sort_now, keys, counts, first, order, scan_part, nbr, nnbr, list_bonds,
-                bonds0, nb0, bonds1, nb1, overflow, tool_f, flags, tool_start, tool_slots,
-                force_out, torque_out, bad, arrived, sense, yield_fn)
-        else:
-            phase = scene_substep(
-                s, p, lane, lanes, blocks, phase, alpha, first_substep, dt, inv_dt, semi_implicit,
-                weight, max_neighbours, max_bonds, overflow_row, atomic_lanes, x, v, accel,
-                x_local,
-                x_built, kind, mass, rest_density, k_pressure, k_adhesion, viscosity, rho,
-                volume, pressure, static_rho, scene, params, pose_from_p, pose_from_q,
-                pose_to_p, pose_to_q, stale, unsorted, fast, nfast, near_fast, fast_bits,
-                sort_now, keys, counts, first, order, scan_part, nbr, nnbr, list_bonds,
-                bonds1, nb1, bonds0, nb0, overflow, tool_f, flags, tool_start, tool_slots,
-                force_out, torque_out, bad, arrived, sense, yield_fn)
+        bonds_prev = bonds0
+        nb_prev = nb0
+        bonds_next = bonds1
+        nb_next = nb1
+        if (parity + k) % 2 == 1:
+            bonds_prev = bonds1
+            nb_prev = nb1
+            bonds_next = bonds0
+            nb_next = nb0
+        phase = scene_substep(
+            s, p, lane, lanes, blocks, phase, alpha, first_substep, dt, inv_dt, semi_implicit,
+            weight, max_neighbours, max_bonds, overflow_row, atomic_lanes, x, v, accel, x_local,
+            x_built, kind, mass, rest_density, k_pressure, k_adhesion, viscosity, rho, volume,
+            pressure, static_rho, scene, params, pose_from_p, pose_from_q, pose_to_p, pose_to_q,
+            stale, unsorted, fast, nfast, near_fast, fast_bits, sort_now, keys, counts, first,
+            order, scan_part, nbr, nnbr, list_bonds, bonds_prev, nb_prev, bonds_next, nb_next,
+            overflow, tool_f, flags, tool_start, tool_slots, force_out, torque_out, bad,
+            arrived, sense, yield_fn)

@@ -22,26 +22,30 @@ def _nvrtc_archs() -> set[int]:
     return set(context.runtime.nvrtc_supported_archs)
 
 
+def _sm90_ptx(module_name: str, block_dim: int, out) -> str:
+    """The module's PTX for sm_90 at this block size (the module's options restored)."""
+    module = wp.get_module(module_name)
+    saved = dict(module.options)
+    try:
+        module.options["block_dim"] = block_dim
+        wp.compile_aot_module(module_name, arch=HOPPER, module_dir=str(out), use_ptx=True)
+    finally:
+        module.options.clear()
+        module.options.update(saved)
+    ptx = list(out.glob("*.sm90.ptx"))
+    assert ptx, f"no PTX written for {module_name} at block_dim {block_dim}"
+    return ptx[0].read_text(errors="replace")
+
+
 def test_solver_kernels_compile_for_sm90(tmp_path) -> None:
     if HOPPER not in _nvrtc_archs():
         pytest.skip("this Warp build has no NVRTC for sm_90")
     from fillsim.server.solver import kernels as K  # noqa: PLC0415
 
-    module = wp.get_module(K.__name__)
-    saved = dict(module.options)
-    try:
-        for block_dim in (K.TILE_LANES, 256):
-            module.options["block_dim"] = block_dim
-            out = tmp_path / f"block{block_dim}"
-            wp.compile_aot_module(K.__name__, arch=HOPPER, module_dir=str(out), use_ptx=True)
-            ptx = list(out.glob("*.sm90.ptx"))
-            assert ptx, f"no PTX written for block_dim {block_dim}"
-            text = ptx[0].read_text(errors="replace")
-            for kernel in ("forces_tiled", "density_pressure_tiled", "grid_keys"):
-                assert kernel in text, f"{kernel} missing from the sm_90 build"
-    finally:
-        module.options.clear()
-        module.options.update(saved)
+    for block_dim in (K.TILE_LANES, 256):
+        text = _sm90_ptx(K.__name__, block_dim, tmp_path / f"block{block_dim}")
+        for kernel in ("forces_tiled", "density_pressure_tiled", "grid_keys"):
+            assert kernel in text, f"{kernel} missing from the sm_90 build"
 
 
 def test_scene_blocks_compile_for_sm90(tmp_path) -> None:
@@ -51,16 +55,6 @@ def test_scene_blocks_compile_for_sm90(tmp_path) -> None:
         pytest.skip("this Warp build has no NVRTC for sm_90")
     from fillsim.server.solver import scene_blocks as B  # noqa: PLC0415
 
-    module = wp.get_module(B.__name__)
-    saved = dict(module.options)
-    try:
-        module.options["block_dim"] = B.THREADS
-        wp.compile_aot_module(B.__name__, arch=HOPPER, module_dir=str(tmp_path), use_ptx=True)
-        ptx = list(tmp_path.glob("*.sm90.ptx"))
-        assert ptx, "no PTX written"
-        text = ptx[0].read_text(errors="replace")
-        assert "scene_steps" in text
-        assert "bar.sync" in text and "membar.gl" in text  # the scene barrier is in
-    finally:
-        module.options.clear()
-        module.options.update(saved)
+    text = _sm90_ptx(B.__name__, B.THREADS, tmp_path)
+    assert "scene_steps" in text
+    assert "bar.sync" in text and "membar.gl" in text  # the scene barrier is in

@@ -111,3 +111,36 @@ def test_scene_blocks_with_many_lanes_on_cpu_blocks_match_one_lane(device: str) 
         for k, (a, b) in enumerate(zip(states, many[sid], strict=True)):
             for name in FIELDS:
                 assert np.array_equal(getattr(a, name), getattr(b, name)), (sid, k, name)
+
+
+def test_the_cpu_default_switches_shape_with_the_layout_and_keeps_the_bits(device: str) -> None:
+    # By default the CPU steps scene blocks while every scene fits them: a scene too large
+    # for them (here at step 4, gone at step 8) moves the whole layout to the launch path
+    # and back. The paper scene's states must be those of the launch path all along: the
+    # bond lists, the grid and the lists carry over between the shapes.
+    if device != "cpu":
+        pytest.skip("the default picks scene blocks on the CPU only")
+    runs, shapes = [], []
+    for choice in (False, None):
+        spec, geo = paper_scene()
+        solver = BatchedSolver(dt=4e-5, substeps=3, device=device, scene_blocks=choice)
+        sid = solver.add_scene(spec)
+        big = None
+        states = []
+        for k in range(12):
+            if k == 4:
+                large, _ = paper_scene()
+                large.capacity = batched.EPOCH_GRID_MAX_SLOTS + 8
+                big = solver.add_scene(large)
+            if k == 8:
+                solver.remove_scene(big)
+            solver.set_tool_pose(sid, paper_tool_path(geo, k, period=60), (0.0, 0.0, 0.0, 1.0))
+            solver.step()
+            shapes.append(solver.scene_blocks)
+            states.append(solver.read()[sid])
+        runs.append(states)
+    assert shapes[12:] == [True] * 4 + [False] * 4 + [True] * 4
+    assert runs[0][-1].bonded.any()
+    for k, (a, b) in enumerate(zip(*runs, strict=True)):
+        for name in FIELDS:
+            assert np.array_equal(getattr(a, name), getattr(b, name)), (k, name)

@@ -10,6 +10,7 @@ per-thread cost of the pair work, which is what two threads divide.
 
 from __future__ import annotations
 
+import inspect
 import sys
 import time
 from pathlib import Path
@@ -30,7 +31,8 @@ solvers = {}
 for name, mod in old_and_new(old_dir).items():
     spec, geo = paper_scene()
     # the launch path's ops (a copy from before scene blocks has no such parameter)
-    shape = {"scene_blocks": False} if name == "fillsim.server.solver" else {}
+    takes_shape = "scene_blocks" in inspect.signature(mod.BatchedSolver).parameters
+    shape = {"scene_blocks": False} if takes_shape else {}
     s = mod.BatchedSolver(dt=4e-5, substeps=1, device="cpu", cpu_threads=1, **shape)
     sid = s.add_scene(spec)
     for k in range(warmup):

@@ -56,16 +56,17 @@ _SLOT_ARRAYS: dict[str, type] = {
 _BOND_ARRAYS = ("bonds0", "bonds1")
 
 
-def _sched_yield_address() -> int:
-    """libc's sched_yield, for the CPU scene barrier to give the core away while it waits
-    (0 where there is none: it then spins)."""
+def _libc_address(name: str) -> int:
+    """A libc function's address for the CPU scene barrier (0 where there is none):
+    sched_yield gives the core away while it waits, clock_gettime bounds the wait."""
     try:
-        return int(ctypes.cast(ctypes.CDLL(None).sched_yield, ctypes.c_void_p).value or 0)
+        return int(ctypes.cast(getattr(ctypes.CDLL(None), name), ctypes.c_void_p).value or 0)
     except (OSError, AttributeError, TypeError):
         return 0
 
 
-_SCHED_YIELD = _sched_yield_address()
+_SCHED_YIELD = _libc_address("sched_yield")
+_CLOCK_GETTIME = _libc_address("clock_gettime")
 
 _IDENTITY_Q = np.array([0.0, 0.0, 0.0, 1.0], dtype=np.float32)
 
@@ -144,6 +145,11 @@ def neighbour_skin_fraction(value) -> float:
 
 class BatchedSolver:
     """Steps many scenes together; see docs/architecture.md (solver core)."""
+
+    # Scene blocks: how long a barrier waits for the scene's other blocks (host threads on
+    # the CPU) before it gives the step up and the scene is reported; phases take us to ms.
+    # Read when a layout is built.
+    barrier_timeout_s: float = 2.0
 
     def __init__(
         self,
@@ -293,6 +299,11 @@ class BatchedSolver:
         new["unsorted"] = wp.ones(nsc, dtype=wp.int32, device=dev)
         new["arrived"] = wp.zeros(nsc, dtype=wp.int32, device=dev)
         new["sense"] = wp.zeros(nsc, dtype=wp.int32, device=dev)
+        new["stalled"] = wp.zeros(nsc, dtype=wp.int32, device=dev)  # 1: a barrier gave up
+        host = (0, 0) if dev.is_cuda else (_SCHED_YIELD, _CLOCK_GETTIME)
+        new["barrier_cfg"] = wp.array(
+            np.array([*host, int(self.barrier_timeout_s * 1e9)], np.uint64), dtype=wp.uint64,
+            device=dev)
         self._arrays = new
         self._scenes = {sc.sid: sc for sc in order}
         self._rebuild_scene_tables()
@@ -839,7 +850,7 @@ class BatchedSolver:
             a["nbr"], a["nnbr"], a["list_bonds"], a["bonds0"], a["nb0"], a["bonds1"],
             a["nb1"], a["overflow"], a["tool_f"], a["flags"], a["tool_start"],
             a["tool_slots"], a["force_out"], a["torque_out"], a["bad"], a["arrived"],
-            a["sense"], _SCHED_YIELD if not self.device.is_cuda else 0],
+            a["sense"], a["stalled"], a["barrier_cfg"]],
             device=self.device, record_cmd=True).launch
 
     def _host_threads(self, requested: int | None) -> int:
@@ -957,7 +968,14 @@ class BatchedSolver:
             self._raise_if_bad(bad)
 
     def _raise_if_bad(self, bad: np.ndarray) -> None:
+        if not bad.any():
+            return
+        stalled = self._arrays["stalled"].numpy()
         for k, sid in enumerate(self._scenes):
+            if stalled[k]:
+                raise SolverBlowup(sid, f"a scene barrier waited over {self.barrier_timeout_s:g} s "
+                                   "for one of the scene's blocks (its step is void); remove "
+                                   "the scene")
             if bad[k]:
                 raise SolverBlowup(sid, "NaN or inf in particle or tool state; remove the scene")
 

@@ -42,7 +42,17 @@ if (threadIdx.x == 0 && blocks > 1) {
         __threadfence();
         atomicExch(&sense.data[s], 1 - phase);
     } else {
-        while (atomicAdd(&sense.data[s], 0) == phase) {}
+        // bounded: a block that never arrives (not resident) stalls the scene, not the GPU
+        unsigned long long t0, t;
+        asm volatile("mov.u64 %0, %%globaltimer;" : "=l"(t0));
+        while (atomicAdd(&sense.data[s], 0) == phase) {
+            if (atomicAdd(&stalled.data[s], 0) != 0) break;  // another block gave up
+            asm volatile("mov.u64 %0, %%globaltimer;" : "=l"(t));
+            if (t - t0 > cfg.data[2]) {
+                atomicExch(&stalled.data[s], 1);
+                break;
+            }
+        }
     }
     __threadfence();
 }
@@ -55,15 +65,34 @@ if (blocks > 1) {  // one-lane blocks on as many host threads, all running (the 
         __atomic_store_n(&sense.data[s], 1 - phase, __ATOMIC_RELEASE);
     } else {
         // spin a few tens of us, then give the core away each round: the partner may be
-        // waiting for it (more runnable threads than cores). yield_fn: libc's sched_yield
-        // (the solver passes its address; a snippet cannot include <sched.h>).
+        // waiting for it (more runnable threads than cores). cfg: libc's sched_yield and
+        // clock_gettime by address (a snippet cannot include headers), the timeout in ns.
         signed spins = 0;
+        wp::int64 t0 = -1;
         while (__atomic_load_n(&sense.data[s], __ATOMIC_ACQUIRE) == phase) {
 #if defined(__x86_64__)
             __builtin_ia32_pause();
 #endif
-            if (++spins > 2000 && yield_fn != 0) {
-                reinterpret_cast<signed (*)(void)>(yield_fn)();  // int: a macro here
+            if (spins < 2000) {
+                ++spins;
+                continue;
+            }
+            if (__atomic_load_n(&stalled.data[s], __ATOMIC_ACQUIRE) != 0) {
+                break;  // another thread of the scene gave up
+            }
+            if (cfg.data[0] != 0) {
+                reinterpret_cast<signed (*)(void)>(cfg.data[0])();  // int: a macro here
+            }
+            if (cfg.data[1] != 0) {
+                struct { wp::int64 sec; wp::int64 nsec; } now;  // struct timespec
+                reinterpret_cast<signed (*)(signed, void*)>(cfg.data[1])(1, &now);  // MONOTONIC
+                wp::int64 ns = now.sec * 1000000000LL + now.nsec;
+                if (t0 < 0) {
+                    t0 = ns;
+                } else if (ns - t0 > (wp::int64)cfg.data[2]) {
+                    __atomic_store_n(&stalled.data[s], 1, __ATOMIC_RELEASE);
+                    break;
+                }
             }
         }
     }
@@ -72,13 +101,18 @@ if (blocks > 1) {  // one-lane blocks on as many host threads, all running (the 
 return 1 - phase;
 """)
 def scene_barrier(
-    arrived: wp.array[wp.int32], sense: wp.array[wp.int32], s: int, blocks: int, phase: int,
-    yield_fn: wp.uint64,
+    arrived: wp.array[wp.int32], sense: wp.array[wp.int32], stalled: wp.array[wp.int32],
+    s: int, blocks: int, phase: int, cfg: wp.array[wp.uint64],
 ) -> int:
     """Every thread of scene s's `blocks` blocks waits here until all have arrived (arrival
     count and sense flip in global memory, fenced); returns the next phase. On the CPU a
     block is one lane (or Warp's CPU block fibers, which switch here) and a scene's blocks
-    are launches on as many host threads, meeting the same way in host memory."""
+    are launches on as many host threads, meeting the same way in host memory.
+
+    A wait longer than cfg[2] ns marks the scene stalled, and every later barrier of the
+    scene passes at once: the step ends (its results void) and the solver reports the
+    scene instead of hanging. cfg: (sched_yield, clock_gettime, timeout_ns), addresses 0
+    on CUDA (the GPU's own timer)."""
     ...
 
 
@@ -104,7 +138,8 @@ def sort_scene(
     scan_part: wp.array[wp.int32],
     arrived: wp.array[wp.int32],
     sense: wp.array[wp.int32],
-    yield_fn: wp.uint64,
+    stalled: wp.array[wp.int32],
+    barrier_cfg: wp.array[wp.uint64],
 ) -> int:
     # Counting sort of the scene's slots into its cells, in its own range of `order`
     # (slot_offset.., non-empty slots only; first[] of the scene's end cell marks where they
@@ -122,7 +157,7 @@ def sort_scene(
             keys[i] = key
             if key >= 0:
                 wp.atomic_add(counts, key, 1)
-    phase = scene_barrier(arrived, sense, s, blocks, phase, yield_fn)
+    phase = scene_barrier(arrived, sense, stalled, s, blocks, phase, barrier_cfg)
     # exclusive scan of the counts: each lane a contiguous chunk of cells
     chunk = (nc + lanes - 1) // lanes
     c_lo = wp.min(c0 + lane * chunk, c0 + nc)
@@ -132,7 +167,7 @@ def sort_scene(
         for c in range(c_lo, c_hi):
             total += counts[c]
         scan_part[s * lanes + lane] = total
-    phase = scene_barrier(arrived, sense, s, blocks, phase, yield_fn)
+    phase = scene_barrier(arrived, sense, stalled, s, blocks, phase, barrier_cfg)
     if works:
         start = lo
         for k in range(lane):
@@ -140,14 +175,14 @@ def sort_scene(
         for c in range(c_lo, c_hi):
             first[c] = start
             start += counts[c]
-    phase = scene_barrier(arrived, sense, s, blocks, phase, yield_fn)
+    phase = scene_barrier(arrived, sense, stalled, s, blocks, phase, barrier_cfg)
     # place (any order within a cell: integer atomics), then order each cell's short run
     if works:
         for i in range(lo + lane, p.slot_end, lanes):
             key = keys[i]
             if key >= 0:
                 order[first[key] + wp.atomic_sub(counts, key, 1) - 1] = i
-    phase = scene_barrier(arrived, sense, s, blocks, phase, yield_fn)
+    phase = scene_barrier(arrived, sense, stalled, s, blocks, phase, barrier_cfg)
     if works:
         for c in range(c0 + lane, c0 + nc - 1, lanes):
             a = first[c]
@@ -160,7 +195,7 @@ def sort_scene(
                     order[r] = order[r - 1]
                     r -= 1
                 order[r] = j
-    return scene_barrier(arrived, sense, s, blocks, phase, yield_fn)
+    return scene_barrier(arrived, sense, stalled, s, blocks, phase, barrier_cfg)
 
 
 @wp.func
@@ -231,7 +266,8 @@ def scene_substep(
     bad: wp.array[wp.int32],
     arrived: wp.array[wp.int32],
     sense: wp.array[wp.int32],
-    yield_fn: wp.uint64,
+    stalled: wp.array[wp.int32],
+    barrier_cfg: wp.array[wp.uint64],
 ) -> int:
     # The launch path's substep (grid_keys, sort, density, forces, finish) for scene s;
     # keys and sort (integer atomics) on the first atomic_lanes lanes only
@@ -242,12 +278,12 @@ def scene_substep(
             K.slot_keys(i, x, v, x_local, x_built, kind, scene, params, pose_from_p,
                         pose_from_q, pose_to_p, pose_to_q, alpha, inv_dt, max_neighbours, nnbr,
                         stale, fast, nfast, near_fast, fast_bits, sort_now)
-    phase = scene_barrier(arrived, sense, s, blocks, phase, yield_fn)
+    phase = scene_barrier(arrived, sense, stalled, s, blocks, phase, barrier_cfg)
     # a rebuilding scene bins its current positions; after a relayout the epoch ones
     if K.scene_rebuilds(p, s, stale, nfast) == 1 or unsorted[s] == 1:
         phase = sort_scene(s, p, lane, atomic_lanes, blocks, phase, x, x_built, kind, scene,
                            params, stale, nfast, keys, counts, first, order, scan_part, arrived,
-                           sense, yield_fn)
+                           sense, stalled, barrier_cfg)
         if lane == 0:
             unsorted[s] = 0  # every lane read it before the sort's barriers
     end = first[p.cell_offset + p.nx * p.ny * p.nz]  # past the scene's sorted slots
@@ -256,14 +292,14 @@ def scene_substep(
                            order, first, stale, fast, nfast, near_fast, fast_bits,
                            max_neighbours, nbr, nnbr, x_built, static_rho, rho, volume,
                            pressure)
-    phase = scene_barrier(arrived, sense, s, blocks, phase, yield_fn)
+    phase = scene_barrier(arrived, sense, stalled, s, blocks, phase, barrier_cfg)
     for q in range(lo + lane, end, lanes):
         K.particle_forces(order[q], x, v, kind, mass, k_adhesion, viscosity, rho, volume,
                           pressure, scene, params, order, first, stale, fast, nfast,
                           near_fast, fast_bits, max_neighbours, nbr, nnbr, list_bonds,
                           max_bonds, bonds_prev, nbonds_prev, bonds_next, nbonds_next,
                           overflow, overflow_row, accel, tool_f, flags)
-    phase = scene_barrier(arrived, sense, s, blocks, phase, yield_fn)
+    phase = scene_barrier(arrived, sense, stalled, s, blocks, phase, barrier_cfg)
     # finish: integrate, sum the tool force, clear the scene's per-substep scratch (nobody
     # reads it after the forces pass; the counts are zero again after any sort)
     for i in range(lo + lane, hi, lanes):
@@ -278,7 +314,7 @@ def scene_substep(
                       weight, first_substep, force_out, torque_out, bad)
         stale[s] = 0
         nfast[s] = 0
-    return scene_barrier(arrived, sense, s, blocks, phase, yield_fn)
+    return scene_barrier(arrived, sense, stalled, s, blocks, phase, barrier_cfg)
 
 
 @wp.kernel
@@ -347,7 +383,8 @@ def scene_steps(
     bad: wp.array[wp.int32],
     arrived: wp.array[wp.int32],
     sense: wp.array[wp.int32],
-    yield_fn: wp.uint64,
+    stalled: wp.array[wp.int32],
+    barrier_cfg: wp.array[wp.uint64],
 ):
     # One launch per step on CUDA: dim = scenes x blocks (block0 0, block_step 1). On the
     # CPU one launch per host thread b: dim = scenes (block0 b, block_step blocks). The
@@ -385,4 +422,6 @@ def scene_steps(
             stale, unsorted, fast, nfast, near_fast, fast_bits, sort_now, keys, counts, first,
             order, scan_part, nbr, nnbr, list_bonds, bonds_prev, nb_prev, bonds_next, nb_next,
             overflow, tool_f, flags, tool_start, tool_slots, force_out, torque_out, bad,
-            arrived, sense, yield_fn)
+            arrived, sense, stalled, barrier_cfg)
+    if thread == 0 and stalled[s] != 0:
+        bad[s] = 1  # a barrier gave up: this step's results are void (the solver says why)

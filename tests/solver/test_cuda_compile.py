@@ -58,3 +58,4 @@ def test_scene_blocks_compile_for_sm90(tmp_path) -> None:
     text = _sm90_ptx(B.__name__, B.THREADS, tmp_path)
     assert "scene_steps" in text
     assert "bar.sync" in text and "membar.gl" in text  # the scene barrier is in
+    assert "%globaltimer" in text  # and its bounded wait

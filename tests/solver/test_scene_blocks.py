@@ -11,10 +11,12 @@ contract other products), so there the runs agree to rounding.
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 import pytest
 import warp as wp
-from fillsim.server.solver import BatchedSolver, Kind, batched
+from fillsim.server.solver import BatchedSolver, Kind, SolverBlowup, batched
 from fillsim.server.solver.builders import paper_scene, paper_tool_path
 
 STEPS = 24
@@ -144,3 +146,36 @@ def test_the_cpu_default_switches_shape_with_the_layout_and_keeps_the_bits(devic
     for k, (a, b) in enumerate(zip(*runs, strict=True)):
         for name in FIELDS:
             assert np.array_equal(getattr(a, name), getattr(b, name)), (k, name)
+
+
+def test_a_block_that_never_arrives_stalls_its_scene_not_the_solver() -> None:
+    # CPU: one paper scene as two blocks on two host threads, meeting at the scene
+    # barriers. The second thread's launch never runs, so the first waits at its first
+    # barrier until the timeout: the step ends instead of hanging the server, the scene is
+    # reported by id and reason, and once it is removed a new scene steps as usual.
+    spec, geo = paper_scene()
+    solver = BatchedSolver(dt=4e-5, substeps=2, device="cpu", scene_blocks=True, cpu_threads=2)
+    solver.barrier_timeout_s = 0.05  # read when the layout is built
+    sid = solver.add_scene(spec)
+    assert solver._blocks_per_scene() == 2
+    solver._parallel = lambda launches: launches[0]  # the partner thread never starts
+    done = threading.Event()
+
+    def step() -> None:
+        solver.step()
+        done.set()
+
+    threading.Thread(target=step, daemon=True).start()
+    assert done.wait(30.0), "the barrier waited for a block that never came"
+    with pytest.raises(SolverBlowup, match="scene barrier waited over 0.05 s") as failure:
+        solver.read()
+    assert failure.value.scene_id == sid
+    solver.remove_scene(sid)
+    del solver._parallel  # both threads run again
+    again = solver.add_scene(spec)
+    assert solver._blocks_per_scene() == 2
+    for k in range(4):
+        solver.set_tool_pose(again, paper_tool_path(geo, k), (0.0, 0.0, 0.0, 1.0))
+        solver.step()
+    state = solver.read()[again]
+    assert np.isfinite(state.positions).all() and np.linalg.norm(state.tool_force) > 0.0

@@ -76,6 +76,8 @@ def block_steps(
     partial: wp.array2d[float],
     arrived: wp.array[wp.int32],
     sense: wp.array[wp.int32],
+    stalled: wp.array[wp.int32],
+    barrier_cfg: wp.array[wp.uint64],
     blocks: int,
     n: int,
     substeps: int,
@@ -110,13 +112,13 @@ def block_steps(
         block_worst = wp.tile_max(wp.tile(moved))[0]
         if lane == 0:
             partial[s, b] = block_worst
-        phase = scene_barrier(arrived, sense, s, blocks, phase, wp.uint64(0))
+        phase = scene_barrier(arrived, sense, stalled, s, blocks, phase, barrier_cfg)
         worst = float(0.0)
         for k in range(blocks):
             worst = wp.max(worst, partial[s, k])
         rebuild = worst > half_skin2 or built[s] == 0
         # built[s] read by all before anyone sets it
-        phase = scene_barrier(arrived, sense, s, blocks, phase, wp.uint64(0))
+        phase = scene_barrier(arrived, sense, stalled, s, blocks, phase, barrier_cfg)
         if rebuild:
             for i in range(first, n, bd):
                 xi = x[s, i]
@@ -129,13 +131,13 @@ def block_steps(
                         c += 1
                 nnbr[s, i] = wp.min(c, MAX_NBR)
             # every list from the same positions before they move on
-            phase = scene_barrier(arrived, sense, s, blocks, phase, wp.uint64(0))
+            phase = scene_barrier(arrived, sense, stalled, s, blocks, phase, barrier_cfg)
             for i in range(first, n, bd):
                 x_built[s, i] = x[s, i]
             if first == 0:
                 built[s] = 1
                 rebuilds[s] = rebuilds[s] + 1
-        phase = scene_barrier(arrived, sense, s, blocks, phase, wp.uint64(0))
+        phase = scene_barrier(arrived, sense, stalled, s, blocks, phase, barrier_cfg)
         # density (eqn 6) and repulsive-only pressure
         for i in range(first, n, bd):
             xi = x[s, i]
@@ -145,7 +147,7 @@ def block_steps(
                 r_sum += poly6(wp.dot(d, d), h2, c_poly6)
             rho[s, i] = mass * r_sum
             pressure[s, i] = wp.max(k_p * (mass * r_sum - rest), 0.0)
-        phase = scene_barrier(arrived, sense, s, blocks, phase, wp.uint64(0))
+        phase = scene_barrier(arrived, sense, stalled, s, blocks, phase, barrier_cfg)
         # pressure (eqn 5) and viscosity (eqn 4) force densities, then a = f / rho + g
         for i in range(first, n, bd):
             xi = x[s, i]
@@ -164,7 +166,7 @@ def block_steps(
                 # viscosity Laplacian constant = the spiky gradient's in 3-D (constants.py)
                 f += (mu * vol_j * c_spiky * hr) * (v[s, j] - vi)
             a[s, i] = f / rho[s, i] + gravity
-        phase = scene_barrier(arrived, sense, s, blocks, phase, wp.uint64(0))
+        phase = scene_barrier(arrived, sense, stalled, s, blocks, phase, barrier_cfg)
         # semi-implicit Euler inside the box (velocity into a wall dropped)
         for i in range(first, n, bd):
             vi = v[s, i] + dt * a[s, i]
@@ -178,7 +180,7 @@ def block_steps(
                     vi[c] = wp.min(vi[c], 0.0)
             v[s, i] = vi
             x[s, i] = xi
-        phase = scene_barrier(arrived, sense, s, blocks, phase, wp.uint64(0))
+        phase = scene_barrier(arrived, sense, stalled, s, blocks, phase, barrier_cfg)
 
 
 class BlockProbe:
@@ -217,6 +219,10 @@ class BlockProbe:
             self.partial = wp.zeros((scenes, blocks), dtype=float)
             self.arrived = wp.zeros(scenes, dtype=wp.int32)
             self.sense = wp.zeros(scenes, dtype=wp.int32)
+            self.stalled = wp.zeros(scenes, dtype=wp.int32)
+            # no host functions (spins only), 2 s before a barrier gives up
+            self.barrier_cfg = wp.array(np.array([0, 0, 2_000_000_000], np.uint64),
+                                        dtype=wp.uint64)
         self.scenes = scenes
 
     def step(self, substeps: int = SUBSTEPS) -> None:
@@ -239,6 +245,8 @@ class BlockProbe:
                 self.partial,
                 self.arrived,
                 self.sense,
+                self.stalled,
+                self.barrier_cfg,
                 self.blocks,
                 self.n,
                 substeps,

@@ -276,16 +276,18 @@ class BatchedSolver:
             b_o = old["bad"].numpy()
             o_o = old["overflow"].numpy().reshape(-1, self._threads).sum(axis=1)
             s_o = old["stale"].numpy()
+            st_o = old["stalled"].numpy()
             for sid, k in index_old.items():
-                keep[sid] = (f_o[k], t_o[k], b_o[k], o_o[k], s_o[k])
+                keep[sid] = (f_o[k], t_o[k], b_o[k], o_o[k], s_o[k], st_o[k])
         f_n = np.zeros((nsc, 3), np.float32)
         t_n = np.zeros((nsc, 3), np.float32)
         b_n = np.zeros(nsc, np.int32)
         o_n = np.zeros(nsc, np.int32)
         s_n = np.ones(nsc, np.int32)  # a new scene builds its lists in its first substep
+        st_n = np.zeros(nsc, np.int32)  # a stalled scene stays void (and says why) until removed
         for k, sc in enumerate(order):
             if sc.sid in keep:
-                f_n[k], t_n[k], b_n[k], o_n[k], s_n[k] = keep[sc.sid]
+                f_n[k], t_n[k], b_n[k], o_n[k], s_n[k], st_n[k] = keep[sc.sid]
         new["force_out"] = wp.array(f_n, dtype=wp.vec3, device=dev)
         new["torque_out"] = wp.array(t_n, dtype=wp.vec3, device=dev)
         new["bad"] = wp.array(b_n, dtype=wp.int32, device=dev)
@@ -299,7 +301,7 @@ class BatchedSolver:
         new["unsorted"] = wp.ones(nsc, dtype=wp.int32, device=dev)
         new["arrived"] = wp.zeros(nsc, dtype=wp.int32, device=dev)
         new["sense"] = wp.zeros(nsc, dtype=wp.int32, device=dev)
-        new["stalled"] = wp.zeros(nsc, dtype=wp.int32, device=dev)  # 1: a barrier gave up
+        new["stalled"] = wp.array(st_n, dtype=wp.int32, device=dev)  # 1: a barrier gave up
         host = (0, 0) if dev.is_cuda else (_SCHED_YIELD, _CLOCK_GETTIME)
         new["barrier_cfg"] = wp.array(
             np.array([*host, int(self.barrier_timeout_s * 1e9)], np.uint64), dtype=wp.uint64,

@@ -85,7 +85,8 @@ if (blocks > 1) {  // one-lane blocks on as many host threads, all running (the 
             }
             if (cfg.data[1] != 0) {
                 struct { wp::int64 sec; wp::int64 nsec; } now;  // struct timespec
-                reinterpret_cast<signed (*)(signed, void*)>(cfg.data[1])(1, &now);  // MONOTONIC
+                reinterpret_cast<signed (*)(signed, void*)>(cfg.data[1])(1, &now);  // Linux's
+                // CLOCK_MONOTONIC
                 wp::int64 ns = now.sec * 1000000000LL + now.nsec;
                 if (t0 < 0) {
                     t0 = ns;

@@ -170,7 +170,12 @@ def test_a_block_that_never_arrives_stalls_its_scene_not_the_solver() -> None:
     with pytest.raises(SolverBlowup, match="scene barrier waited over 0.05 s") as failure:
         solver.read()
     assert failure.value.scene_id == sid
+    other = solver.add_scene(spec)  # a new layout keeps the stalled scene's reason
+    with pytest.raises(SolverBlowup, match="scene barrier") as failure:
+        solver.read()
+    assert failure.value.scene_id == sid
     solver.remove_scene(sid)
+    solver.remove_scene(other)
     del solver._parallel  # both threads run again
     again = solver.add_scene(spec)
     assert solver._blocks_per_scene() == 2

@@ -16,7 +16,7 @@ import socket
 import sys
 import threading
 
-from fillsim.server.worker.settings import MAX_SCALE, MAX_TICK_HZ, MIN_SCALE
+from fillsim.server.worker.settings import MAX_SCALE, MAX_TICK_HZ, MIN_SCALE, SOLVER_SHAPES
 
 from fillsim.arguments import endpoint, number, port, whole_number
 
@@ -55,6 +55,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         default=None,
                         help="exercise scale of new sessions (default: 1 on a GPU, 0.25 on "
                              "the CPU)")
+    parser.add_argument("--solver-shape", choices=SOLVER_SHAPES, default=None,
+                        help="launches: one launch per phase; blocks: whole steps in one "
+                             "launch (scenes up to 8192 slots); auto (default): the solver's "
+                             "choice. Compare them with `fillsim bench --shape`")
     parser.add_argument("--log-level", default=os.environ.get("FILLSIM_LOG_LEVEL", "INFO"))
 
 
@@ -79,6 +83,8 @@ def _settings(args: argparse.Namespace):
         overrides["zenoh_config_file"] = args.zenoh_config
     if args.tick_hz is not None:
         overrides["tick_hz"] = args.tick_hz
+    if args.solver_shape is not None:
+        overrides["solver_shape"] = args.solver_shape
     return Settings(**overrides)
 
 
@@ -98,7 +104,8 @@ def _worker_settings(settings, args: argparse.Namespace):
                           substeps=args.substeps, scale=args.scale,
                           idle_pause_after_s=settings.idle_pause_s,
                           idle_end_after_s=settings.idle_end_s,
-                          held_pause_end_after_s=settings.held_pause_end_s)
+                          held_pause_end_after_s=settings.held_pause_end_s,
+                          solver_shape=settings.solver_shape)
 
 
 def _check_start(args: argparse.Namespace) -> None:

@@ -40,6 +40,8 @@ class Settings(BaseSettings):
     zenoh_public_endpoints: list[str] = Field(default_factory=list)
 
     tick_hz: float = Field(default=1000.0, gt=0.0, le=10_000.0)
+    # the worker's solver shape (WorkerSettings.solver_shape): auto, launches or blocks
+    solver_shape: Literal["auto", "launches", "blocks"] = "auto"
     idle_pause_s: float = Field(default=60.0, gt=0.0)
     idle_end_s: float = Field(default=300.0, gt=0.0)
     # A pause a tutor, a student or a replay's viewer asked for ends this long after the

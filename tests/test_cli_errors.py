@@ -154,10 +154,19 @@ def test_serve_refuses_a_bad_tick_rate_from_the_environment_in_one_line(tmp_path
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
 
 
+def test_serve_refuses_an_unknown_solver_shape_from_either_place(tmp_path):
+    refused(serve(tmp_path, "--solver-shape", "fast"), 2, "argument --solver-shape",
+            "invalid choice: 'fast'", "auto", "launches", "blocks")
+    proc = serve(tmp_path, env={**ENV, "FILLSIM_SOLVER_SHAPE": "fast"})
+    refused(proc, 2, "fillsim serve: solver_shape:", "'auto', 'launches' or 'blocks'")
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+
+
 def test_worker_settings_refuse_values_the_worker_would_fail_on_later():
     from fillsim.server.worker.settings import WorkerSettings
 
     for bad in ({"scale": -1.0}, {"tick_hz": 0.0}, {"substeps": 0}, {"max_sessions": 0},
+                {"solver_shape": "fast"},
                 {"idle_pause_after_s": 0.0}, {"held_pause_end_after_s": -1.0},
                 {"idle_end_after_s": 10.0}):  # shorter than the 60 s idle pause
         with pytest.raises(ValueError, match=next(iter(bad))):
@@ -181,6 +190,34 @@ def test_the_servers_idle_and_pause_limits_reach_its_worker(monkeypatch):
     worker = command._worker_settings(command._settings(args), args)
     assert (worker.idle_pause_after_s, worker.idle_end_after_s,
             worker.held_pause_end_after_s) == (20.0, 120.0, 3600.0)
+
+
+def test_a_lab_admins_solver_shape_reaches_the_workers_solver(monkeypatch):
+    """FILLSIM_SOLVER_SHAPE (or --solver-shape, which wins) is the shape the worker's
+    solver steps its scenes in; auto leaves the choice to the solver (scene blocks on
+    the CPU for scenes this size)."""
+    import argparse
+
+    from fillsim.server import command
+    from fillsim.server.worker.exercise_backend import ExerciseLayerBackend
+    from fillsim.server.worker.settings import CPU_SCALE
+    from fillsim.server.worker.worker import _default_solver
+
+    parser = argparse.ArgumentParser()
+    command.add_arguments(parser)
+    exercise = ExerciseLayerBackend().build("class1_molar", CPU_SCALE).spec
+
+    def shape_of(argv: list[str]) -> tuple[str, bool]:
+        args = parser.parse_args(argv)
+        settings = command._worker_settings(command._settings(args), args)
+        solver = _default_solver("cpu", settings.for_device(False))
+        solver.add_scene(exercise)
+        return settings.solver_shape, solver.scene_blocks
+
+    assert shape_of([]) == ("auto", True)
+    monkeypatch.setenv("FILLSIM_SOLVER_SHAPE", "launches")
+    assert shape_of([]) == ("launches", False)
+    assert shape_of(["--solver-shape", "blocks"]) == ("blocks", True)
 
 
 # ------------------------------------------------------------------ bench

@@ -14,7 +14,7 @@ import threading
 
 from fillsim.zenoh_session import open_session
 
-from .settings import WorkerSettings
+from .settings import CPU_SUBSTEPS, GPU_SUBSTEPS, SOLVER_SHAPES, WorkerSettings
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -27,10 +27,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--device", default=None, help="Warp device (default: GPU if any)")
     parser.add_argument("--tick-hz", type=float, default=1000.0)
     parser.add_argument("--substeps", type=int, default=None,
-                        help="physics substeps per tick (default: 10 on a GPU, 6 on the CPU)")
+                        help=f"physics substeps per tick (default: {GPU_SUBSTEPS} on a GPU, "
+                             f"{CPU_SUBSTEPS} on the CPU)")
     parser.add_argument("--max-sessions", type=int, default=8)
     parser.add_argument("--scale", type=float, default=None,
                         help="default exercise scale (default: 1 on a GPU, 0.25 on the CPU)")
+    parser.add_argument("--solver-shape", choices=SOLVER_SHAPES, default="auto",
+                        help="the solver's shape (see fillsim serve --help)")
     parser.add_argument("--log-level", default="INFO")
 
 
@@ -40,7 +43,8 @@ def run(args: argparse.Namespace) -> int:
     logging.basicConfig(level=args.log_level,
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     settings = WorkerSettings(tick_hz=args.tick_hz, substeps=args.substeps,
-                              max_sessions=args.max_sessions, scale=args.scale)
+                              max_sessions=args.max_sessions, scale=args.scale,
+                              solver_shape=args.solver_shape)
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())

@@ -11,6 +11,7 @@ CPU_SUBSTEPS = 8
 # session). The scale range is the exercise builder's (server/exercise/build.py).
 MIN_SCALE, MAX_SCALE = 0.01, 1000.0
 MAX_TICK_HZ = 10_000.0  # also the hub's bound (server/settings.py)
+SOLVER_SHAPES = ("auto", "launches", "blocks")  # also the hub's choices (server/settings.py)
 
 
 @dataclass(frozen=True)
@@ -49,6 +50,12 @@ class WorkerSettings:
     # Warp launch releases the GIL, and taking it back from a busy thread (scoring, zenoh
     # callbacks) waits up to this long: the default 5 ms would stall a 1 ms tick.
     gil_switch_interval_s: float | None = 0.0005
+    # The solver's shape (BatchedSolver.scene_blocks): "auto" its own choice (scene blocks
+    # on the CPU, the launch path on CUDA until measured there), "launches" one launch per
+    # phase, "blocks" whole steps in one launch (scenes up to 8 192 slots; the built-in
+    # exercises at scale 1 have 3 400-4 200). `fillsim bench --shape` compares them on the
+    # lab's GPU.
+    solver_shape: str = "auto"
 
     def __post_init__(self) -> None:
         if not 0.0 < self.tick_hz <= MAX_TICK_HZ:
@@ -62,6 +69,9 @@ class WorkerSettings:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name):g}")
         if self.idle_end_after_s < self.idle_pause_after_s:
             raise ValueError("idle_end_after_s must not be shorter than idle_pause_after_s")
+        if self.solver_shape not in SOLVER_SHAPES:
+            raise ValueError(f"solver_shape must be one of {', '.join(SOLVER_SHAPES)}, "
+                             f"got {self.solver_shape!r}")
         if self.scale is not None and not MIN_SCALE <= self.scale <= MAX_SCALE:
             raise ValueError(f"scale must be in [{MIN_SCALE:g}, {MAX_SCALE:g}], "
                              f"got {self.scale:g}")

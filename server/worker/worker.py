@@ -112,10 +112,10 @@ class Worker:
                 log.info("compiling the solver's kernels (first start may take minutes)")
                 warm(solver)
         log.info("solver ready on %s in %.1f s (dt %.2e s, %d substeps per %.0f Hz tick, "
-                 "exercise scale %.2f unless a start names one)",
+                 "exercise scale %.2f unless a start names one, solver shape %s)",
                  self.device_name, time.perf_counter() - t0, self.settings.dt,
                  self.settings.substeps, self.settings.tick_hz,
-                 self.settings.default_scale(self.is_gpu))
+                 self.settings.default_scale(self.is_gpu), self.settings.solver_shape)
         return solver
 
     def start(self, timeout: float | None = 600.0) -> Worker:
@@ -216,7 +216,9 @@ class Worker:
 def _default_solver(device: str, settings: WorkerSettings) -> Any:
     from fillsim.server.solver import BatchedSolver
 
-    return BatchedSolver(dt=settings.dt, substeps=settings.substeps, device=device)
+    scene_blocks = {"auto": None, "launches": False, "blocks": True}[settings.solver_shape]
+    return BatchedSolver(dt=settings.dt, substeps=settings.substeps, device=device,
+                         scene_blocks=scene_blocks)
 
 
 def _device_name(device: str) -> str:

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from fillsim.schemas import wire
 from fillsim.schemas.control import SessionCommand, SessionStatus
-from worker_testkit import make_worker, wait_for
+from worker_testkit import SCALE, make_worker, wait_for
 
 
 def _stats(client, sid):
@@ -255,6 +255,32 @@ def test_time_limit_ends_the_attempt_and_a_full_worker_refuses(endpoint, hub_z, 
         frames = [f for f in d.ch.frames if f.flags & wire.FRAME_ENDED]
         assert frames and frames[-1].time_left == 0.0
         open_driver(client)  # the slot is free again
+    finally:
+        worker.close()
+        z.close()
+
+
+def test_a_worker_in_the_scene_blocks_shape_steps_sessions_and_refuses_too_large_scenes(
+        endpoint, hub_z, open_driver):
+    """A lab admin's FILLSIM_SOLVER_SHAPE=blocks: sessions run with whole steps in one
+    launch; where the admin's default scale makes scenes larger than scene blocks step
+    (box_practice at 3x: 8 777 slots), a start is refused with that reason and the running
+    session goes on."""
+    from fillsim.server.worker import WorkerClient, WorkerRpcError
+
+    worker, z = make_worker(endpoint, "w-blocks", solver_shape="blocks", max_sessions=2,
+                            scale=3.0)
+    try:
+        client = WorkerClient(hub_z, worker.lab, worker.worker_id)
+        d = open_driver(client, scale=SCALE)
+        assert worker.loop.solver.scene_blocks is True
+        with pytest.raises(WorkerRpcError, match="scenes of up to 8192 slots"):
+            open_driver(client)  # the worker's default scale
+        assert client.capacity().live_sessions == 1
+        for _ in range(3):
+            seq, t_ns = d.send()
+            f = d.force_for(seq, timeout=10.0)
+            assert f.t_client_ns == t_ns and np.all(np.isfinite(f.force))
     finally:
         worker.close()
         z.close()

@@ -55,7 +55,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         default=None,
                         help="exercise scale of new sessions (default: 1 on a GPU, 0.25 on "
                              "the CPU)")
-    parser.add_argument("--solver-shape", choices=SOLVER_SHAPES, default=None,
+    parser.add_argument("--solver-shape", choices=tuple(SOLVER_SHAPES), default=None,
                         help="launches: one launch per phase; blocks: whole steps in one "
                              "launch (scenes up to 8192 slots); auto (default): the solver's "
                              "choice. Compare them with `fillsim bench --shape`")

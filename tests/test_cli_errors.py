@@ -298,3 +298,16 @@ def test_admin_with_a_data_folder_it_cannot_create(unusable_dir):
                           unusable_dir, stdin="a-long-password\n"), 1, "fillsim admin:",
                   unusable_dir)
     assert len(out.strip().splitlines()) == 1, out
+
+
+def test_the_solver_shape_names_agree_everywhere_they_are_spelled():
+    """The worker's names are the source; the hub's settings (a Literal for pydantic) and
+    the bench (which runs over older solver trees on the GPU hosts) spell them again."""
+    import typing
+
+    from fillsim.server.bench.command import SHAPES
+    from fillsim.server.settings import Settings
+    from fillsim.server.worker.settings import SOLVER_SHAPES
+
+    assert SHAPES == SOLVER_SHAPES
+    assert typing.get_args(Settings.model_fields["solver_shape"].annotation) == tuple(SOLVER_SHAPES)

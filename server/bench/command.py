@@ -24,6 +24,9 @@ import warp as wp
 from fillsim.arguments import whole_number
 
 CASES = ("paper", "30k", "300k", "1m", "batch8", "batch32")
+# The solver's shapes by name, as the server's setting (worker/settings.py SOLVER_SHAPES):
+# a copy, because the GPU sessions run this bench over older solver trees than the server's.
+SHAPES: dict[str, bool | None] = {"auto": None, "launches": False, "blocks": True}
 REPO = Path(__file__).resolve().parents[2]
 
 
@@ -43,7 +46,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-reference", action="store_true", help="skip Warp's example")
     parser.add_argument("--tiled", default="auto", choices=("auto", "on", "off"),
                         help="CUDA 32-lane passes: by layout size (auto), always, never")
-    parser.add_argument("--shape", default="auto", choices=("auto", "launches", "blocks"),
+    parser.add_argument("--shape", default="auto", choices=tuple(SHAPES),
                         help="launches: one launch per phase of each substep; blocks: whole "
                              "steps in one launch, each scene's blocks through all phases "
                              "(paper and batch cases); auto: the solver's choice (blocks on "
@@ -150,7 +153,7 @@ def run(args: argparse.Namespace) -> int:
         if args.shape == "blocks" and not (name == "paper" or name.startswith("batch")):
             _log(f"[bench] {name}: skipped, --shape blocks steps paper-sized scenes only")
             continue
-        shape = {"auto": None, "launches": False, "blocks": True}[args.shape]
+        shape = SHAPES[args.shape]
         case = build_case(name, device.alias, args.substeps, tiled=tiled, skin=args.skin,
                           scene_blocks=shape, blocks_per_scene=args.blocks_per_scene)
         step = [0]

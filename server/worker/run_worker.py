@@ -32,7 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--max-sessions", type=int, default=8)
     parser.add_argument("--scale", type=float, default=None,
                         help="default exercise scale (default: 1 on a GPU, 0.25 on the CPU)")
-    parser.add_argument("--solver-shape", choices=SOLVER_SHAPES, default="auto",
+    parser.add_argument("--solver-shape", choices=tuple(SOLVER_SHAPES), default="auto",
                         help="the solver's shape (see fillsim serve --help)")
     parser.add_argument("--log-level", default="INFO")
 

@@ -11,7 +11,9 @@ CPU_SUBSTEPS = 8
 # session). The scale range is the exercise builder's (server/exercise/build.py).
 MIN_SCALE, MAX_SCALE = 0.01, 1000.0
 MAX_TICK_HZ = 10_000.0  # also the hub's bound (server/settings.py)
-SOLVER_SHAPES = ("auto", "launches", "blocks")  # also the hub's choices (server/settings.py)
+# The solver's shapes by name -> BatchedSolver(scene_blocks=...): `fillsim serve
+# --solver-shape`, `fillsim bench --shape` (the hub's Settings lists the same names).
+SOLVER_SHAPES: dict[str, bool | None] = {"auto": None, "launches": False, "blocks": True}
 
 
 @dataclass(frozen=True)

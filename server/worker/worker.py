@@ -25,7 +25,7 @@ from .intake import UNKNOWN_SESSION, ReceivedPose, Refusal, RefusalCounts, check
 from .lifecycle import Lifecycle
 from .loop import SimLoop
 from .rpc import RpcServer
-from .settings import WorkerSettings
+from .settings import SOLVER_SHAPES, WorkerSettings
 
 log = logging.getLogger(__name__)
 
@@ -216,9 +216,8 @@ class Worker:
 def _default_solver(device: str, settings: WorkerSettings) -> Any:
     from fillsim.server.solver import BatchedSolver
 
-    scene_blocks = {"auto": None, "launches": False, "blocks": True}[settings.solver_shape]
     return BatchedSolver(dt=settings.dt, substeps=settings.substeps, device=device,
-                         scene_blocks=scene_blocks)
+                         scene_blocks=SOLVER_SHAPES[settings.solver_shape])
 
 
 def _device_name(device: str) -> str:

@@ -975,7 +975,9 @@ class BatchedSolver:
         stalled = self._arrays["stalled"].numpy()
         for k, sid in enumerate(self._scenes):
             if stalled[k]:
-                raise SolverBlowup(sid, f"a scene barrier waited over {self.barrier_timeout_s:g} s "
+                # the layout's timeout, which the barrier used (the attribute may have moved)
+                waited_s = float(self._arrays["barrier_cfg"].numpy()[2]) / 1e9
+                raise SolverBlowup(sid, f"a scene barrier waited over {waited_s:g} s "
                                    "for one of the scene's blocks (its step is void); remove "
                                    "the scene")
             if bad[k]:

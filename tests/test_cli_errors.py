@@ -237,6 +237,34 @@ def test_bench_refuses_blocks_per_scene_it_cannot_use():
             2, "--blocks-per-scene", "expected a whole number >= 1, not '0'")
 
 
+@pytest.mark.parametrize(("flag", "value", "expected"), [
+    ("--repeats", "0", "expected a whole number >= 1, not '0'"),
+    ("--substeps", "2.5", "expected a whole number >= 1, not '2.5'"),
+    ("--warmup-steps", "-1", "expected a whole number >= 0, not '-1'"),
+    ("--min-time", "0", "expected seconds > 0 and <= 60, not '0'"),
+    ("--min-time", "nan", "expected seconds > 0 and <= 60, not 'nan'"),
+])
+def test_bench_refuses_timing_settings_that_give_no_figure(flag, value, expected):
+    # zero repeats once printed "nan steps/s" for every case after minutes of warm-up
+    refused(fillsim("bench", "--device", "cpu", "--cases", "paper", flag, value), 2,
+            f"argument {flag}", expected)
+
+
+def test_bench_refuses_unknown_or_no_cases():
+    refused(fillsim("bench", "--device", "cpu", "--cases", "paper,foo"), 2,
+            "fillsim bench: unknown cases ['foo']", "choose from paper, 30k")
+    refused(fillsim("bench", "--device", "cpu", "--cases", " , "), 2,
+            "fillsim bench: no cases given")
+
+
+def test_bench_refuses_a_record_folder_it_cannot_make_before_timing(unusable_dir):
+    # checked first: a record that cannot be written would lose minutes of measurement
+    out = refused(fillsim("bench", "--device", "cpu", "--cases", "paper", "--out",
+                          unusable_dir), 2, "fillsim bench: cannot make the record's folder",
+                  unusable_dir)
+    assert "[bench] paper: building" not in out
+
+
 def test_bench_refuses_cuda_on_a_machine_without_a_gpu():
     import warp as wp
 

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
-from fillsim.arguments import whole_number
+from fillsim.arguments import number, whole_number
 
 CASES = ("paper", "30k", "300k", "1m", "batch8", "batch32")
 # The solver's shapes by name, as the server's setting (worker/settings.py SOLVER_SHAPES):
@@ -36,12 +36,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"comma-separated subset of {','.join(CASES)}")
     parser.add_argument("--out", default=str(REPO / "tests" / "benchmarks" / "results"),
                         help="folder for the JSON record")
-    parser.add_argument("--substeps", type=int, default=10, help="SPH steps per timed call")
-    parser.add_argument("--warmup-steps", type=int, default=400,
+    parser.add_argument("--substeps", type=whole_number(1), default=10, help="SPH steps per timed call")
+    parser.add_argument("--warmup-steps", type=whole_number(0), default=400,
                         help="SPH steps before timing (default: one revolution of the tool "
                              "path, past the splash of the tool's first placement)")
-    parser.add_argument("--repeats", type=int, default=15, help="timed samples per case")
-    parser.add_argument("--min-time", type=float, default=0.05,
+    parser.add_argument("--repeats", type=whole_number(1), default=15, help="timed samples per case")
+    parser.add_argument("--min-time", type=number(0.0, 60.0, lowest_open=True, what="seconds"),
+                        default=0.05,
                         help="seconds per sample (several calls each)")
     parser.add_argument("--no-reference", action="store_true", help="skip Warp's example")
     parser.add_argument("--tiled", default="auto", choices=("auto", "on", "off"),
@@ -142,8 +143,19 @@ def run(args: argparse.Namespace) -> int:
         return 2
     names = [c.strip() for c in args.cases.split(",") if c.strip()]
     unknown = [c for c in names if c not in CASES]
-    if unknown:
-        _log(f"unknown cases: {unknown}; choose from {CASES}")
+    if unknown or not names:
+        what = f"unknown cases {unknown}" if unknown else "no cases given"
+        _log(f"fillsim bench: {what}; choose from {', '.join(CASES)}")
+        return 2
+    # the record's folder is checked before minutes of timing, not after
+    out = Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        _log(f"fillsim bench: cannot make the record's folder {out}: {exc.strerror}")
+        return 2
+    if not os.access(out, os.W_OK):
+        _log(f"fillsim bench: cannot write the record into {out} (no permission)")
         return 2
     warm_calls = max(3, -(-args.warmup_steps // args.substeps))
     rows = []
@@ -208,8 +220,6 @@ def run(args: argparse.Namespace) -> int:
         "warmup_steps": warm_calls * args.substeps,
         "cases": rows,
     }
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     stamp = _dt.datetime.now(_dt.UTC).strftime("%Y%m%dT%H%M%SZ")
     kind = "cuda" if device.is_cuda else "cpu"
     path = out / f"bench-{kind}-{stamp}.json"

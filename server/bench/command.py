@@ -36,11 +36,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"comma-separated subset of {','.join(CASES)}")
     parser.add_argument("--out", default=str(REPO / "tests" / "benchmarks" / "results"),
                         help="folder for the JSON record")
-    parser.add_argument("--substeps", type=whole_number(1), default=10, help="SPH steps per timed call")
+    parser.add_argument("--substeps", type=whole_number(1), default=10,
+                        help="SPH steps per timed call")
     parser.add_argument("--warmup-steps", type=whole_number(0), default=400,
                         help="SPH steps before timing (default: one revolution of the tool "
                              "path, past the splash of the tool's first placement)")
-    parser.add_argument("--repeats", type=whole_number(1), default=15, help="timed samples per case")
+    parser.add_argument("--repeats", type=whole_number(1), default=15,
+                        help="timed samples per case")
     parser.add_argument("--min-time", type=number(0.0, 60.0, lowest_open=True, what="seconds"),
                         default=0.05,
                         help="seconds per sample (several calls each)")

@@ -70,8 +70,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--zenoh-port", type=port(allow_zero=True), default=0,
                         help="zenoh port (0: a free one)")
     parser.add_argument("--data-dir", default="data/demo", help="folder of the SQLite database")
-    parser.add_argument("--exercise", default="class1_molar")
+    parser.add_argument("--exercise", default="class1_molar", type=_builtin_exercise,
+                        help="built-in exercise the simulated student attempts "
+                             "(default: class1_molar)")
     parser.add_argument("--device", default=None, help="Warp device (default: GPU if present)")
+
+
+def _builtin_exercise(name: str) -> str:
+    # checked before the server starts (minutes of kernel compiles on a first run)
+    from fillsim.server.exercise.model import builtin_exercises  # noqa: PLC0415
+
+    names = builtin_exercises()
+    if name not in names:
+        raise argparse.ArgumentTypeError(
+            f"no built-in exercise {name!r}; choose from {', '.join(names)}")
+    return name
 
 
 def _free_port() -> int:

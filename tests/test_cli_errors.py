@@ -292,6 +292,14 @@ def test_demo_refuses_seconds_that_are_not_a_length(value):
             ">= 0")
 
 
+def test_demo_refuses_an_exercise_it_does_not_have_before_starting_the_server(tmp_path):
+    # it once started the server, then failed on the hub's 404 for the assignment
+    out = refused(fillsim("demo", "--headless", "--port", "0", "--data-dir", str(tmp_path),
+                          "--exercise", "class9"), 2,
+                  "argument --exercise: no built-in exercise 'class9'", "class1_molar")
+    assert "server |" not in out and not any(tmp_path.iterdir())
+
+
 def test_client_refuses_negative_seconds():
     refused(client("--seconds", "-1"), 2, "argument --seconds", ">= 0")
 

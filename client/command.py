@@ -17,7 +17,7 @@ import threading
 from pathlib import Path
 from typing import Any
 
-from fillsim.arguments import endpoint, number
+from fillsim.arguments import endpoint, number, whole_number
 
 from .coupling import CouplingGains, UnsafeCoupling
 from .devices import ADAPTERS, DeviceUnavailable, make_device
@@ -29,10 +29,20 @@ NEVER_CONNECTED = 4  # exit status: stopped without a single answer from the ser
 
 
 def _vec3(text: str) -> tuple[float, float, float]:
-    parts = [float(p) for p in text.split(",")]
-    if len(parts) != 3:
-        raise argparse.ArgumentTypeError("expected x,y,z")
+    try:
+        parts = [float(p) for p in text.split(",")]
+    except ValueError:
+        parts = []
+    if len(parts) != 3 or not all(math.isfinite(p) for p in parts):
+        raise argparse.ArgumentTypeError(f"expected x,y,z in metres, e.g. 0,0,0.01, not {text!r}")
     return parts[0], parts[1], parts[2]
+
+
+def _config_file(text: str) -> str:
+    # checked here: zenoh's own error for a missing file reads as an unreachable router
+    if not Path(text).is_file():
+        raise argparse.ArgumentTypeError(f"no zenoh config file at {text!r}")
+    return text
 
 
 def _non_negative(unit: str):
@@ -56,7 +66,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="zenoh endpoint of the lab router, e.g. tcp/10.0.0.2:7447 "
                              "(retried until it answers: lab PCs may boot before the server)")
     parser.add_argument("--mode", default="client", choices=("client", "peer"))
-    parser.add_argument("--zenoh-config", default=None, help="zenoh config file (TLS, auth)")
+    parser.add_argument("--zenoh-config", type=_config_file, default=None,
+                        help="zenoh config file (TLS, auth)")
     parser.add_argument("--lab", default="lab")
     parser.add_argument("--session", help="session id from the hub")
     parser.add_argument("--token", help="the session's 16-byte token, 32 hex digits")
@@ -66,17 +77,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--rate", type=number(MIN_RATE_HZ, MAX_RATE_HZ, what="a rate in Hz"),
                         default=1000.0,
                         help=f"loop rate, Hz ({MIN_RATE_HZ:g}-{MAX_RATE_HZ:g}, default 1000)")
-    parser.add_argument("--stiffness", type=float, default=CouplingGains.stiffness,
+    parser.add_argument("--stiffness", type=number(0.0, lowest_open=True, what="N/m"),
+                        default=CouplingGains.stiffness,
                         help="coupling spring, N/m")
-    parser.add_argument("--damping", type=float, default=CouplingGains.damping,
+    parser.add_argument("--damping", type=number(0.0, what="N s/m"),
+                        default=CouplingGains.damping,
                         help="coupling damper, N s/m")
-    parser.add_argument("--max-force", type=float, default=None, help="N (default: device's)")
-    parser.add_argument("--scale", type=float, default=1.0, help="scene m per device m")
+    parser.add_argument("--max-force", type=number(0.0, lowest_open=True, what="newtons"),
+                        default=None, help="N (default: device's; never above it)")
+    parser.add_argument("--scale", type=number(0.0, lowest_open=True, what="a scale"),
+                        default=1.0, help="scene m per device m")
     parser.add_argument("--offset", type=_vec3, default=(0.0, 0.0, 0.0),
                         help="scene position of the device origin, m: x,y,z")
-    parser.add_argument("--force-gain", type=float, default=1.0)
-    parser.add_argument("--watchdog-ms", type=float, default=50.0)
-    parser.add_argument("--ramp-in-ms", type=float, default=500.0)
+    parser.add_argument("--force-gain", type=number(0.0, lowest_open=True, what="a gain"),
+                        default=1.0, help="device force per scene force")
+    parser.add_argument("--watchdog-ms",
+                        type=number(0.0, 1000.0, lowest_open=True, what="milliseconds"),
+                        default=50.0, help="no server update for this long: force ramps out")
+    parser.add_argument("--ramp-in-ms", type=number(0.0, 10_000.0, what="milliseconds"),
+                        default=500.0, help="force ramps back in over this once updates resume")
     parser.add_argument("--pose-smoothing-ms", type=_non_negative("milliseconds"),
                         default=DEFAULT_POSE_SMOOTHING_S * 1e3,
                         help="time constant of the low-pass on the pose sent to the server "
@@ -99,8 +118,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seconds", type=_non_negative("seconds"), default=0.0,
                         help="stop after this long (0: until the session ends or Ctrl-C)")
     parser.add_argument("--no-realtime", action="store_true", help="do not ask for SCHED_FIFO")
-    parser.add_argument("--priority", type=int, default=20, help="SCHED_FIFO priority")
-    parser.add_argument("--cpu", type=int, default=None, help="pin the loop to this CPU")
+    parser.add_argument("--priority", type=whole_number(1, 99), default=20,
+                        help="SCHED_FIFO priority (1-99)")
+    parser.add_argument("--cpu", type=whole_number(0), default=None,
+                        help="pin the loop to this CPU")
     parser.add_argument("--json", action="store_true", help="print the final report as JSON")
     parser.add_argument("--quiet", action="store_true", help="no status line")
     parser.add_argument("--bench", action="store_true",

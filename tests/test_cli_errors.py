@@ -286,6 +286,45 @@ def test_client_refuses_a_loop_rate_outside_its_range():
     refused(client("--rate", "-5"), 2, "argument --rate", ">= 10 and <= 10000")
 
 
+@pytest.mark.parametrize(("flag", "value", "expected"), [
+    # once reported as the coupling's K or B (scale and gain multiply them), or not at all
+    ("--stiffness", "-5", "expected N/m > 0, not '-5'"),
+    ("--damping", "-1", "expected N s/m >= 0, not '-1'"),
+    ("--max-force", "0", "expected newtons > 0, not '0'"),
+    ("--scale", "0", "expected a scale > 0, not '0'"),
+    ("--force-gain", "-1", "expected a gain > 0, not '-1'"),
+    ("--watchdog-ms", "0", "expected milliseconds > 0 and <= 1000, not '0'"),
+    ("--ramp-in-ms", "-1", "expected milliseconds >= 0 and <= 10000, not '-1'"),
+    ("--priority", "500", "expected a whole number >= 1 and <= 99, not '500'"),
+    ("--cpu", "-1", "expected a whole number >= 0, not '-1'"),
+    ("--anchor", "a,b,c", "expected x,y,z in metres"),
+    ("--offset", "1,2,nan", "expected x,y,z in metres"),
+])
+def test_client_refuses_loop_settings_out_of_range_by_name(flag, value, expected):
+    refused(client(flag, value), 2, f"argument {flag}", expected)
+
+
+def test_client_names_a_missing_zenoh_config_file(tmp_path):
+    # zenoh's own error for it read as "never reached a zenoh router"
+    missing = str(tmp_path / "lab.json5")
+    refused(client("--zenoh-config", missing), 2, "argument --zenoh-config",
+            f"no zenoh config file at '{missing}'")
+
+
+@pytest.mark.parametrize(("flag", "value", "expected"), [
+    ("--tick-hz", "0", "expected Hz > 0"),
+    ("--substeps", "0", "expected a whole number >= 1"),
+    ("--max-sessions", "-2", "expected a whole number >= 1"),
+    ("--scale", "nan", "expected a scale >= 0.01"),
+    ("--connect", "127.0.0.1:7447", "a zenoh endpoint is <protocol>/<address>"),
+])
+def test_fillsim_worker_refuses_bad_settings_as_serve_does(flag, value, expected):
+    proc = subprocess.run([sys.executable, "-m", "fillsim.server.worker.run_worker", "--lab",
+                           "lab", "--id", "w1", flag, value], capture_output=True, text=True,
+                          timeout=60, env=ENV, stdin=subprocess.DEVNULL)
+    refused(proc, 2, f"argument {flag}", expected)
+
+
 @pytest.mark.parametrize("value", ["-1", "nan"])
 def test_demo_refuses_seconds_that_are_not_a_length(value):
     refused(fillsim("demo", "--headless", "--seconds", value), 2, "argument --seconds",

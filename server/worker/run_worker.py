@@ -12,25 +12,35 @@ import logging
 import signal
 import threading
 
+from fillsim.arguments import endpoint, number, whole_number
 from fillsim.zenoh_session import open_session
 
-from .settings import CPU_SUBSTEPS, GPU_SUBSTEPS, SOLVER_SHAPES, WorkerSettings
+from .settings import (
+    CPU_SUBSTEPS,
+    GPU_SUBSTEPS,
+    MAX_SCALE,
+    MAX_TICK_HZ,
+    MIN_SCALE,
+    SOLVER_SHAPES,
+    WorkerSettings,
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--lab", required=True)
     parser.add_argument("--id", dest="worker_id", required=True)
     parser.add_argument("--mode", default="client", choices=("peer", "client", "router"))
-    parser.add_argument("--connect", action="append", default=[])
-    parser.add_argument("--listen", action="append", default=[])
+    parser.add_argument("--connect", action="append", default=[], type=endpoint())
+    parser.add_argument("--listen", action="append", default=[], type=endpoint(listen=True))
     parser.add_argument("--config", default=None, help="zenoh config file")
     parser.add_argument("--device", default=None, help="Warp device (default: GPU if any)")
-    parser.add_argument("--tick-hz", type=float, default=1000.0)
-    parser.add_argument("--substeps", type=int, default=None,
+    parser.add_argument("--tick-hz", type=number(0.0, MAX_TICK_HZ, lowest_open=True, what="Hz"),
+                        default=1000.0)
+    parser.add_argument("--substeps", type=whole_number(1), default=None,
                         help=f"physics substeps per tick (default: {GPU_SUBSTEPS} on a GPU, "
                              f"{CPU_SUBSTEPS} on the CPU)")
-    parser.add_argument("--max-sessions", type=int, default=8)
-    parser.add_argument("--scale", type=float, default=None,
+    parser.add_argument("--max-sessions", type=whole_number(1), default=8)
+    parser.add_argument("--scale", type=number(MIN_SCALE, MAX_SCALE, what="a scale"), default=None,
                         help="default exercise scale (default: 1 on a GPU, 0.25 on the CPU)")
     parser.add_argument("--solver-shape", choices=tuple(SOLVER_SHAPES), default="auto",
                         help="the solver's shape (see fillsim serve --help)")

@@ -17,7 +17,7 @@ import threading
 from pathlib import Path
 from typing import Any
 
-from fillsim.arguments import endpoint, number, whole_number
+from fillsim.arguments import endpoint, number, whole_number, zenoh_config_file
 
 from .coupling import CouplingGains, UnsafeCoupling
 from .devices import ADAPTERS, DeviceUnavailable, make_device
@@ -36,13 +36,6 @@ def _vec3(text: str) -> tuple[float, float, float]:
     if len(parts) != 3 or not all(math.isfinite(p) for p in parts):
         raise argparse.ArgumentTypeError(f"expected x,y,z in metres, e.g. 0,0,0.01, not {text!r}")
     return parts[0], parts[1], parts[2]
-
-
-def _config_file(text: str) -> str:
-    # checked here: zenoh's own error for a missing file reads as an unreachable router
-    if not Path(text).is_file():
-        raise argparse.ArgumentTypeError(f"no zenoh config file at {text!r}")
-    return text
 
 
 def _non_negative(unit: str):
@@ -66,7 +59,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="zenoh endpoint of the lab router, e.g. tcp/10.0.0.2:7447 "
                              "(retried until it answers: lab PCs may boot before the server)")
     parser.add_argument("--mode", default="client", choices=("client", "peer"))
-    parser.add_argument("--zenoh-config", type=_config_file, default=None,
+    parser.add_argument("--zenoh-config", type=zenoh_config_file, default=None,
                         help="zenoh config file (TLS, auth)")
     parser.add_argument("--lab", default="lab")
     parser.add_argument("--session", help="session id from the hub")

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import math
 from collections.abc import Callable
+from pathlib import Path
 
 MAX_PORT = 65535
 # zenoh's link protocols; those with a host:port address are checked further.
@@ -110,3 +111,11 @@ def endpoint(listen: bool = False) -> Callable[[str], str]:
             raise argparse.ArgumentTypeError(str(exc)) from None
 
     return parse
+
+
+def zenoh_config_file(text: str) -> str:
+    """An argparse type: a zenoh config file that exists (zenoh's own error for a missing
+    one names no file, and a client reads it as an unreachable router)."""
+    if not Path(text).is_file():
+        raise argparse.ArgumentTypeError(f"no zenoh config file at {text!r}")
+    return text

@@ -15,10 +15,14 @@ import signal
 import socket
 import sys
 import threading
+from typing import TYPE_CHECKING
 
 from fillsim.server.worker.settings import MAX_SCALE, MAX_TICK_HZ, MIN_SCALE, SOLVER_SHAPES
 
-from fillsim.arguments import endpoint, number, port, whole_number
+from fillsim.arguments import endpoint, number, port, whole_number, zenoh_config_file
+
+if TYPE_CHECKING:
+    from fillsim.server.settings import Settings
 
 log = logging.getLogger("fillsim.serve")
 
@@ -40,7 +44,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--connect", action="append", default=None, metavar="ENDPOINT",
                         type=endpoint(),
                         help="zenoh endpoint to connect to (repeatable), e.g. tcp/hub:7447")
-    parser.add_argument("--zenoh-config", default=None, help="zenoh JSON5 config file")
+    parser.add_argument("--zenoh-config", type=zenoh_config_file, default=None,
+                        help="zenoh JSON5 config file")
     parser.add_argument("--data-dir", default=None, help="folder of the database (hub)")
     parser.add_argument("--lab", default=None, help="lab name in the zenoh keys")
     parser.add_argument("--worker-id", default=None, help="default: <host>-<pid>")
@@ -108,8 +113,11 @@ def _worker_settings(settings, args: argparse.Namespace):
                           solver_shape=settings.solver_shape)
 
 
-def _check_start(args: argparse.Namespace) -> None:
+def _check_start(args: argparse.Namespace, settings: Settings) -> None:
     """Everything a start can be refused for, before zenoh opens or kernels compile."""
+    config = settings.zenoh_config_file
+    if config is not None and not os.path.isfile(config):  # zenoh's error names no file
+        raise StartRefused(f"FILLSIM_ZENOH_CONFIG_FILE: no zenoh config file at {config!r}")
     if args.role in ("both", "hub"):
         try:
             family = socket.getaddrinfo(args.host, args.port, type=socket.SOCK_STREAM)[0][0]
@@ -164,7 +172,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         settings = _settings(args)
         worker_settings = _worker_settings(settings, args)
-        _check_start(args)
+        _check_start(args, settings)
     except ValueError as exc:  # pydantic's ValidationError is one too
         print(f"fillsim serve: {_one_line(exc)}", file=sys.stderr)
         return 2

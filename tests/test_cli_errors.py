@@ -311,12 +311,23 @@ def test_client_names_a_missing_zenoh_config_file(tmp_path):
             f"no zenoh config file at '{missing}'")
 
 
+def test_serve_names_a_missing_zenoh_config_file_from_either_place(tmp_path):
+    missing = str(tmp_path / "router.json5")
+    refused(serve(tmp_path, "--zenoh-config", missing), 2, "argument --zenoh-config",
+            f"no zenoh config file at '{missing}'")
+    proc = serve(tmp_path, env={**ENV, "FILLSIM_ZENOH_CONFIG_FILE": missing})
+    refused(proc, 2, f"fillsim serve: FILLSIM_ZENOH_CONFIG_FILE: no zenoh config file at "
+            f"'{missing}'")
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+
+
 @pytest.mark.parametrize(("flag", "value", "expected"), [
     ("--tick-hz", "0", "expected Hz > 0"),
     ("--substeps", "0", "expected a whole number >= 1"),
     ("--max-sessions", "-2", "expected a whole number >= 1"),
     ("--scale", "nan", "expected a scale >= 0.01"),
     ("--connect", "127.0.0.1:7447", "a zenoh endpoint is <protocol>/<address>"),
+    ("--config", "/nonexistent/worker.json5", "no zenoh config file at"),
 ])
 def test_fillsim_worker_refuses_bad_settings_as_serve_does(flag, value, expected):
     proc = subprocess.run([sys.executable, "-m", "fillsim.server.worker.run_worker", "--lab",

@@ -12,7 +12,7 @@ import logging
 import signal
 import threading
 
-from fillsim.arguments import endpoint, number, whole_number
+from fillsim.arguments import endpoint, number, whole_number, zenoh_config_file
 from fillsim.zenoh_session import open_session
 
 from .settings import (
@@ -32,7 +32,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mode", default="client", choices=("peer", "client", "router"))
     parser.add_argument("--connect", action="append", default=[], type=endpoint())
     parser.add_argument("--listen", action="append", default=[], type=endpoint(listen=True))
-    parser.add_argument("--config", default=None, help="zenoh config file")
+    parser.add_argument("--config", type=zenoh_config_file, default=None,
+                        help="zenoh config file")
     parser.add_argument("--device", default=None, help="Warp device (default: GPU if any)")
     parser.add_argument("--tick-hz", type=number(0.0, MAX_TICK_HZ, lowest_open=True, what="Hz"),
                         default=1000.0)

@@ -86,19 +86,25 @@ class Proxy:
         self._ext_prev: np.ndarray | None = None
         self._ext_rate = np.zeros(3)
         self.position = np.zeros(3)
+        self._snap = False  # the next model is taken as it is (after clear())
 
     def set_model(self, model: ContactModel, interval_s: float) -> None:
         """A fresh server update; blend over about one update interval (capped)."""
-        self.old = self._current_snapshot()
+        self.old = model if self._snap else self._current_snapshot()
         self.new = model
         self.blend_s = min(max(interval_s, self.blend_min_s, self.T), self.blend_max_s)
         self.since_s = 0.0
+        self._snap = False
 
     def clear(self) -> None:
-        """Forget the material (server gone): the proxy snaps back onto the device."""
+        """Forget the material (server gone): the proxy snaps back onto the device. The
+        next model is not blended in from that: there is nothing to blend from (the hand
+        feels no force until the watchdog ramps it in), and a blend would pull the proxy
+        through the device's position, perhaps deep in the material, on the way."""
         self.old = self.new = ContactModel.free()
         self._ext_prev = None
         self._ext_rate = np.zeros(3)
+        self._snap = True
 
     def _alpha(self) -> float:
         if self.blend_s <= 0.0:

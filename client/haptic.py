@@ -83,18 +83,20 @@ class Trace:
         self.t = np.zeros(n)
         self.x_dev = np.zeros((n, 3))
         self.x_proxy = np.zeros((n, 3))
+        self.x_sent = np.zeros((n, 3))  # scene frame, as sent to the server
         self.force = np.zeros((n, 3))
         self.gain = np.zeros(n)
         self.energy = np.zeros(n)
         self.age = np.full(n, np.nan)
         self.update = np.zeros(n, bool)
 
-    def add(self, t: float, x_dev, x_p, f, gain: float, energy: float, age, got: bool) -> None:
+    def add(self, t: float, x_dev, x_p, x_sent, f, gain: float, energy: float, age,
+            got: bool) -> None:
         i = self.n
         if i >= len(self.t):
             return
         self.t[i], self.gain[i], self.energy[i], self.update[i] = t, gain, energy, got
-        self.x_dev[i], self.x_proxy[i], self.force[i] = x_dev, x_p, f
+        self.x_dev[i], self.x_proxy[i], self.x_sent[i], self.force[i] = x_dev, x_p, x_sent, f
         if age is not None:
             self.age[i] = age
         self.n = i + 1
@@ -151,6 +153,7 @@ class HapticClient:
         self.force = ZERO3.copy()
         self.model = ContactModel.free()
         self._cleared = True
+        self._x_sent: np.ndarray | None = None  # the pose last sent (held while silent)
         self._opened = False
         self.recorder: Any = None  # PoseRecorder, fed the device pose each tick
         self._t_start_ns = 0
@@ -200,9 +203,17 @@ class HapticClient:
         got = self._take_forces(now_ns)
         age = (now_ns - self._last_update_ns) * 1e-9 if self._last_update_ns else None
         gain = self.watchdog.update(age, got, dt)
-        if gain == 0.0 and self.watchdog.tripped and not self._cleared:
-            self.proxy.clear()  # the stale material must not come back with the server
-            self.sent_pose.reset()
+        # The server went silent after it had spoken: the tool is held where it was sent
+        # last. Following the device instead, with no force to stop it, a hand that was
+        # pressing sank into the material it could no longer feel, and the server met the
+        # tool there when it came back (4-12 N from a 0.5-1 N press, CPU demo 2026-12-21).
+        silent = (age is not None and age > self.watchdog.cfg.timeout_s
+                  and self.watchdog.tripped)
+        if silent and gain == 0.0 and not self._cleared:
+            # once an outage: the stale material must not come back with the server, but
+            # the models that come with it are fresh (they were wiped here too, each one
+            # while the watchdog waited for enough of them to ramp in)
+            self.proxy.clear()
             self.guard.reset()
             self._cleared = True
 
@@ -211,7 +222,10 @@ class HapticClient:
             x_p = x_scene
         # in the simulation's time where the hand follows the server's pace (the demo)
         pace = self.device.pace if self.server_pace is not None else 1.0
-        x_sent = self.sent_pose.update(x_p, dt * pace)
+        if silent and self._x_sent is not None:
+            x_sent = self._x_sent
+        else:
+            x_sent = self._x_sent = self.sent_pose.update(x_p, dt * pace)
         payload = encode_pose(self.seq, now_ns, self.token, x_sent, state.quaternion,
                               state.buttons)
         if self.link.send(payload):
@@ -232,7 +246,8 @@ class HapticClient:
         self.guard.commit(f_safe)
         self.force = f_safe
         if self.trace is not None:
-            self.trace.add(now_ns * 1e-9, x_dev, x_p, f_safe, gain, self.guard.energy, age, got)
+            self.trace.add(now_ns * 1e-9, x_dev, x_p, x_sent, f_safe, gain, self.guard.energy,
+                           age, got)
 
     def _take_forces(self, now_ns: int) -> bool:
         self._payloads.clear()

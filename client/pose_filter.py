@@ -24,10 +24,6 @@ class SentPoseFilter:
         self.tau_s = float(tau_s)
         self._x: np.ndarray | None = None
 
-    def reset(self) -> None:
-        """Snap to the next input (the proxy was cleared: nothing to smooth from)."""
-        self._x = None
-
     def update(self, x: np.ndarray, dt_s: float) -> np.ndarray:
         x = np.asarray(x, dtype=np.float64)
         if self._x is None or self.tau_s == 0.0 or not np.all(np.isfinite(self._x)):

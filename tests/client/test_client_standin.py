@@ -109,6 +109,46 @@ def test_watchdog_when_the_server_process_dies_and_returns():
     assert_watchdog_bound(ct.client)
 
 
+def test_an_outage_holds_the_tool_where_it_was_not_where_the_unfelt_hand_sinks():
+    """A hand pressing 2 mm into the wall loses the server, sinks to its target with no
+    force to stop it, and the server comes back. The tool stays where it was sent last
+    (it once followed the device into the wall, and the returning server met it 2 mm
+    deep), and the first models after the return place the proxy out of the wall (each
+    of them was wiped while the watchdog waited for enough of them to ramp in)."""
+    port, sid = free_port(), f"s-{secrets.token_hex(3)}"
+    server = standin(port, sid, "--stiffness", "5000")
+    hand = SimulatedHand("hold", anchor=(0.0, 0.0, -0.002))
+    try:
+        with ClientThread(hand, port, sid) as ct:
+            c = ct.client
+            wait_for(lambda: c.watchdog.gain == 1.0, timeout=30.0)
+            wait_for(lambda: np.linalg.norm(c.force) > 0.3, timeout=10.0)
+            stop(server, kill=True)
+            wait_for(lambda: c.watchdog.tripped and c.watchdog.gain == 0.0, timeout=10.0)
+            wait_for(lambda: c.trace.view("x_dev")[-1, 2] < -0.0018, timeout=10.0)  # sunk
+            server = standin(port, sid, "--stiffness", "5000")
+            wait_for(lambda: c.watchdog.recoveries >= 1, timeout=60.0, step=0.05)
+            wait_for(lambda: c.watchdog.gain == 1.0, timeout=10.0)
+            ct.join()
+    finally:
+        stop(server)
+    tr = ct.client.trace
+    age, got = tr.view("age"), tr.view("update")
+    dev, proxy, sent = tr.view("x_dev")[:, 2], tr.view("x_proxy")[:, 2], tr.view("x_sent")[:, 2]
+    silent = np.nonzero(age > 0.050)[0]
+    first, last = silent[0], silent[-1]
+    pressed = sent[first - 1]  # the last pose sent while the server answered
+    assert -0.0005 < pressed < 0.0  # just inside the wall (5 000 N/m against 1 000)
+    assert dev[silent].min() < -0.0018  # the hand sank to its target, 2 mm deep
+    np.testing.assert_allclose(sent[silent], pressed, atol=1e-12)  # the tool did not
+    back = np.nonzero(got[last:])[0][0] + last  # the first update after the outage
+    assert dev[back:back + 200].max() < -0.0015  # the hand was still deep
+    # the returning server's models push the proxy out of the wall at once: the proxy
+    # never went near the device, nor the sent pose with it
+    assert proxy[back:].min() > -0.001
+    assert sent[back:].min() > -0.001
+
+
 def assert_watchdog_bound(client, timeout_s: float = 0.050, ramp_s: float = 0.020) -> None:
     """Every tick at least timeout + 20 ms after the last update commanded zero force, and
     the force came back as a ramp, not a step."""

@@ -413,7 +413,7 @@ def test_sent_pose_is_the_proxy_low_passed():
     assert out[39] > 0.00099
     # a proxy jumping +-0.3 mm every 5 ms (the in-contact jitter of a massless proxy whose
     # normal swings with the SPH force) reaches the simulation at a fraction of that
-    f.reset()
+    f = SentPoseFilter(0.008)
     sent = [f.update(np.array([0.0, 0.0, 3e-4 * (1 if (k // 5) % 2 else -1)]), T)[2]
             for k in range(400)]
     assert np.ptp(sent[200:]) < 0.4 * 6e-4

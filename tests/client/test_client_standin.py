@@ -88,6 +88,9 @@ def test_bad_messages_from_the_server_are_refused_counted_and_force_stays_bounde
 
 
 def test_watchdog_when_the_server_process_dies_and_returns():
+    """A hand pressing 2 mm into the wall loses the server, sinks to its target with no
+    force to stop it, and the server comes back: the force ramps out and back in, and the
+    tool is held through the outage (assert_tool_held_through_the_outage)."""
     port, sid = free_port(), f"s-{secrets.token_hex(3)}"
     server = standin(port, sid, "--stiffness", "5000")
     hand = SimulatedHand("hold", anchor=(0.0, 0.0, -0.002))  # pressing 2 mm into the wall
@@ -99,6 +102,7 @@ def test_watchdog_when_the_server_process_dies_and_returns():
             stop(server, kill=True)
             wait_for(lambda: c.watchdog.tripped and c.watchdog.gain == 0.0, timeout=10.0)
             assert c.status()["watchdog"].startswith("NO SERVER")
+            wait_for(lambda: c.trace.view("x_dev")[-1, 2] < -0.0018, timeout=10.0)  # sunk
             server = standin(port, sid, "--stiffness", "5000")
             wait_for(lambda: c.watchdog.recoveries >= 1, timeout=60.0, step=0.05)
             wait_for(lambda: c.watchdog.gain == 1.0, timeout=10.0)
@@ -107,32 +111,15 @@ def test_watchdog_when_the_server_process_dies_and_returns():
     finally:
         stop(server)
     assert_watchdog_bound(ct.client)
+    assert_tool_held_through_the_outage(ct.client)
 
 
-def test_an_outage_holds_the_tool_where_it_was_not_where_the_unfelt_hand_sinks():
-    """A hand pressing 2 mm into the wall loses the server, sinks to its target with no
-    force to stop it, and the server comes back. The tool stays where it was sent last
-    (it once followed the device into the wall, and the returning server met it 2 mm
-    deep), and the first models after the return place the proxy out of the wall (each
-    of them was wiped while the watchdog waited for enough of them to ramp in)."""
-    port, sid = free_port(), f"s-{secrets.token_hex(3)}"
-    server = standin(port, sid, "--stiffness", "5000")
-    hand = SimulatedHand("hold", anchor=(0.0, 0.0, -0.002))
-    try:
-        with ClientThread(hand, port, sid) as ct:
-            c = ct.client
-            wait_for(lambda: c.watchdog.gain == 1.0, timeout=30.0)
-            wait_for(lambda: np.linalg.norm(c.force) > 0.3, timeout=10.0)
-            stop(server, kill=True)
-            wait_for(lambda: c.watchdog.tripped and c.watchdog.gain == 0.0, timeout=10.0)
-            wait_for(lambda: c.trace.view("x_dev")[-1, 2] < -0.0018, timeout=10.0)  # sunk
-            server = standin(port, sid, "--stiffness", "5000")
-            wait_for(lambda: c.watchdog.recoveries >= 1, timeout=60.0, step=0.05)
-            wait_for(lambda: c.watchdog.gain == 1.0, timeout=10.0)
-            ct.join()
-    finally:
-        stop(server)
-    tr = ct.client.trace
+def assert_tool_held_through_the_outage(client) -> None:
+    """The tool stays where it was sent last while the server is silent (it once followed
+    the unfelt hand into the wall, and the returning server met it 2 mm deep), and the
+    first models after the return place the proxy out of the wall (each of them was once
+    wiped while the watchdog waited for enough of them to ramp in)."""
+    tr = client.trace
     age, got = tr.view("age"), tr.view("update")
     dev, proxy, sent = tr.view("x_dev")[:, 2], tr.view("x_proxy")[:, 2], tr.view("x_sent")[:, 2]
     silent = np.nonzero(age > 0.050)[0]

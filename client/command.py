@@ -38,21 +38,6 @@ def _vec3(text: str) -> tuple[float, float, float]:
     return parts[0], parts[1], parts[2]
 
 
-def _non_negative(unit: str):
-    """An argparse type: a finite number >= 0 in `unit`, with a clear error otherwise."""
-
-    def parse(text: str) -> float:
-        try:
-            value = float(text)
-        except ValueError:
-            value = float("nan")
-        if not math.isfinite(value) or value < 0.0:
-            raise argparse.ArgumentTypeError(f"expected {unit} >= 0, not {text!r}")
-        return value
-
-    return parse
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--device", choices=sorted(ADAPTERS), default="sim")
     parser.add_argument("--server", action="append", default=[], type=endpoint(),
@@ -89,11 +74,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         default=50.0, help="no server update for this long: force ramps out")
     parser.add_argument("--ramp-in-ms", type=number(0.0, 10_000.0, what="milliseconds"),
                         default=500.0, help="force ramps back in over this once updates resume")
-    parser.add_argument("--pose-smoothing-ms", type=_non_negative("milliseconds"),
+    parser.add_argument("--pose-smoothing-ms", type=number(0.0, what="milliseconds"),
                         default=DEFAULT_POSE_SMOOTHING_S * 1e3,
                         help="time constant of the low-pass on the pose sent to the server "
                              "(client/pose_filter.py), ms; 0: send the proxy as it is")
-    parser.add_argument("--spin-us", type=_non_negative("microseconds"),
+    parser.add_argument("--spin-us", type=number(0.0, what="microseconds"),
                         default=DEFAULT_SPIN_S * 1e6,
                         help="busy-wait before each tick's deadline, us (the OS sleep "
                              "overshoots by 50-100 us; less spin costs less CPU, e.g. when "
@@ -108,7 +93,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="sim: trajectory seconds per second, (0, 1], or 'auto': follow "
                              "the server's simulated-time rate (from its answer rate)")
     parser.add_argument("--record", default=None, help="record device poses to this CSV")
-    parser.add_argument("--seconds", type=_non_negative("seconds"), default=0.0,
+    parser.add_argument("--seconds", type=number(0.0, what="seconds"), default=0.0,
                         help="stop after this long (0: until the session ends or Ctrl-C)")
     parser.add_argument("--no-realtime", action="store_true", help="do not ask for SCHED_FIFO")
     parser.add_argument("--priority", type=whole_number(1, 99), default=20,

@@ -17,9 +17,9 @@ import sys
 import threading
 from typing import TYPE_CHECKING
 
-from fillsim.server.worker.settings import MAX_SCALE, MAX_TICK_HZ, MIN_SCALE, SOLVER_SHAPES
+from fillsim.server.worker.run_worker import add_tuning_arguments
 
-from fillsim.arguments import endpoint, number, port, whole_number, zenoh_config_file
+from fillsim.arguments import endpoint, port, zenoh_config_file
 
 if TYPE_CHECKING:
     from fillsim.server.settings import Settings
@@ -50,20 +50,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--lab", default=None, help="lab name in the zenoh keys")
     parser.add_argument("--worker-id", default=None, help="default: <host>-<pid>")
     parser.add_argument("--device", default=None, help="Warp device, e.g. cpu or cuda:0")
-    parser.add_argument("--max-sessions", type=whole_number(1), default=8,
-                        help="sessions one worker runs at once (default 8)")
-    parser.add_argument("--tick-hz", type=number(0.0, MAX_TICK_HZ, lowest_open=True, what="Hz"),
-                        default=None, help="haptic tick rate of the worker (default 1000)")
-    parser.add_argument("--substeps", type=whole_number(1), default=None,
-                        help="physics substeps per tick (default: 16 on a GPU, 8 on the CPU)")
-    parser.add_argument("--scale", type=number(MIN_SCALE, MAX_SCALE, what="a scale"),
-                        default=None,
-                        help="exercise scale of new sessions (default: 1 on a GPU, 0.25 on "
-                             "the CPU)")
-    parser.add_argument("--solver-shape", choices=tuple(SOLVER_SHAPES), default=None,
-                        help="launches: one launch per phase; blocks: whole steps in one "
-                             "launch (scenes up to 8192 slots); auto (default): the solver's "
-                             "choice. Compare them with `fillsim bench --shape`")
+    add_tuning_arguments(parser, from_settings=True)
     parser.add_argument("--log-level", default=os.environ.get("FILLSIM_LOG_LEVEL", "INFO"))
 
 

@@ -26,6 +26,28 @@ from .settings import (
 )
 
 
+def add_tuning_arguments(parser: argparse.ArgumentParser, from_settings: bool) -> None:
+    """The worker's tuning flags, for `fillsim serve` and this command alike.
+    from_settings: a flag left out is None, and the hub's Settings give the value."""
+    parser.add_argument("--max-sessions", type=whole_number(1), default=8,
+                        help="sessions one worker runs at once (default 8)")
+    parser.add_argument("--tick-hz", type=number(0.0, MAX_TICK_HZ, lowest_open=True, what="Hz"),
+                        default=None if from_settings else 1000.0,
+                        help="haptic tick rate of the worker (default 1000)")
+    parser.add_argument("--substeps", type=whole_number(1), default=None,
+                        help=f"physics substeps per tick (default: {GPU_SUBSTEPS} on a GPU, "
+                             f"{CPU_SUBSTEPS} on the CPU)")
+    parser.add_argument("--scale", type=number(MIN_SCALE, MAX_SCALE, what="a scale"),
+                        default=None,
+                        help="exercise scale of new sessions (default: 1 on a GPU, 0.25 on "
+                             "the CPU)")
+    parser.add_argument("--solver-shape", choices=tuple(SOLVER_SHAPES),
+                        default=None if from_settings else "auto",
+                        help="launches: one launch per phase; blocks: whole steps in one "
+                             "launch (scenes up to 8192 slots); auto (default): the solver's "
+                             "choice. Compare them with `fillsim bench --shape`")
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--lab", required=True)
     parser.add_argument("--id", dest="worker_id", required=True)
@@ -35,16 +57,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", type=zenoh_config_file, default=None,
                         help="zenoh config file")
     parser.add_argument("--device", default=None, help="Warp device (default: GPU if any)")
-    parser.add_argument("--tick-hz", type=number(0.0, MAX_TICK_HZ, lowest_open=True, what="Hz"),
-                        default=1000.0)
-    parser.add_argument("--substeps", type=whole_number(1), default=None,
-                        help=f"physics substeps per tick (default: {GPU_SUBSTEPS} on a GPU, "
-                             f"{CPU_SUBSTEPS} on the CPU)")
-    parser.add_argument("--max-sessions", type=whole_number(1), default=8)
-    parser.add_argument("--scale", type=number(MIN_SCALE, MAX_SCALE, what="a scale"), default=None,
-                        help="default exercise scale (default: 1 on a GPU, 0.25 on the CPU)")
-    parser.add_argument("--solver-shape", choices=tuple(SOLVER_SHAPES), default="auto",
-                        help="the solver's shape (see fillsim serve --help)")
+    add_tuning_arguments(parser, from_settings=False)
     parser.add_argument("--log-level", default="INFO")
 
 

@@ -85,6 +85,8 @@ EPOCH_GRID_MAX_SLOTS = 8192
 # hand-off to a sleeping thread costs ~0.1-0.25 ms on the 2-core VM, more than a small
 # scene's whole pass.
 MIN_SLOTS_PER_THREAD = 1024
+# Scene blocks on host threads: slots a thread claims at a time from a pass's counter
+BLOCK_CHUNK_SLOTS = 64
 
 
 @dataclass
@@ -301,6 +303,7 @@ class BatchedSolver:
         new["unsorted"] = wp.ones(nsc, dtype=wp.int32, device=dev)
         new["arrived"] = wp.zeros(nsc, dtype=wp.int32, device=dev)
         new["sense"] = wp.zeros(nsc, dtype=wp.int32, device=dev)
+        new["claimed"] = wp.zeros(3 * nsc, dtype=wp.int32, device=dev)  # scene blocks' work
         new["stalled"] = wp.array(st_n, dtype=wp.int32, device=dev)  # 1: a barrier gave up
         host = (0, 0) if dev.is_cuda else (_SCHED_YIELD, _CLOCK_GETTIME)
         new["barrier_cfg"] = wp.array(
@@ -828,15 +831,18 @@ class BatchedSolver:
                 1.0 / self.substeps, semi, self.max_neighbours, self.max_bonds]
         if dev.is_cuda:
             return self._scene_steps_record(nsc * blocks, threads,
-                                            [blocks, 0, 1, *head, 1, lanes])
+                                            [blocks, 0, 1, *head, 1, lanes, 0])
         rows = self._threads
         if blocks > 1:
-            launches = [self._scene_steps_record(nsc, threads, [blocks, b, blocks, *head, rows, 1])
+            # one-lane blocks claim their passes' work in chunks; fibers keep the stride
+            chunk = BLOCK_CHUNK_SLOTS if threads == 1 else 0
+            launches = [self._scene_steps_record(nsc, threads,
+                                                 [blocks, b, blocks, *head, rows, 1, chunk])
                         for b in range(blocks)]
         else:
             share = min(self._threads, nsc)
             launches = [self._scene_steps_record(-(-(nsc - k) // share), threads,
-                                                 [1, k, share, *head, rows, 1])
+                                                 [1, k, share, *head, rows, 1, 0])
                         for k in range(share)]
         return self._parallel(launches)
 
@@ -852,7 +858,7 @@ class BatchedSolver:
             a["nbr"], a["nnbr"], a["list_bonds"], a["bonds0"], a["nb0"], a["bonds1"],
             a["nb1"], a["overflow"], a["tool_f"], a["flags"], a["tool_start"],
             a["tool_slots"], a["force_out"], a["torque_out"], a["bad"], a["arrived"],
-            a["sense"], a["stalled"], a["barrier_cfg"]],
+            a["sense"], a["stalled"], a["barrier_cfg"], a["claimed"]],
             device=self.device, record_cmd=True).launch
 
     def _host_threads(self, requested: int | None) -> int:

@@ -117,6 +117,42 @@ def scene_barrier(
     ...
 
 
+@wp.func_native("""
+#if defined(__CUDA_ARCH__)
+return atomicAdd(&claimed.data[c], chunk);
+#else
+return __atomic_fetch_add(&claimed.data[c], chunk, __ATOMIC_RELAXED);
+#endif
+""")
+def claim(claimed: wp.array[wp.int32], c: int, chunk: int) -> int:
+    """The next `chunk` slots of a pass's work counter c: its offset before the claim (the
+    scene barriers order the claims against the counter's reset)."""
+    ...
+
+
+@wp.func
+def piece_start(claimed: wp.array[wp.int32], c: int, lo: int, lane: int, chunk: int) -> int:
+    # chunk 0: the lane's share is one strided piece from lo + lane (CUDA: neighbouring
+    # lanes, neighbouring slots); else the first chunk it claims
+    if chunk == 0:
+        return lo + lane
+    return lo + claim(claimed, c, chunk)
+
+
+@wp.func
+def piece_stop(start: int, end: int, chunk: int) -> int:
+    if chunk == 0:
+        return end
+    return wp.min(start + chunk, end)
+
+
+@wp.func
+def next_piece(claimed: wp.array[wp.int32], c: int, lo: int, end: int, chunk: int) -> int:
+    if chunk == 0:
+        return end
+    return lo + claim(claimed, c, chunk)
+
+
 @wp.func
 def sort_scene(
     s: int,
@@ -217,6 +253,7 @@ def scene_substep(
     max_bonds: int,
     overflow_row: int,
     atomic_lanes: int,
+    chunk: int,
     x: wp.array[wp.vec3],
     v: wp.array[wp.vec3],
     accel: wp.array[wp.vec3],
@@ -269,11 +306,16 @@ def scene_substep(
     sense: wp.array[wp.int32],
     stalled: wp.array[wp.int32],
     barrier_cfg: wp.array[wp.uint64],
+    claimed: wp.array[wp.int32],
 ) -> int:
     # The launch path's substep (grid_keys, sort, density, forces, finish) for scene s;
     # keys and sort (integer atomics) on the first atomic_lanes lanes only
     lo = p.slot_offset
     hi = p.slot_end
+    if lane == 0 and chunk > 0:
+        # the passes' work counters: every lane is past the last substep's claims
+        for c in range(3):
+            claimed[3 * s + c] = 0
     if lane < atomic_lanes:
         for i in range(lo + lane, hi, atomic_lanes):
             K.slot_keys(i, x, v, x_local, x_built, kind, scene, params, pose_from_p,
@@ -288,23 +330,39 @@ def scene_substep(
         if lane == 0:
             unsorted[s] = 0  # every lane read it before the sort's barriers
     end = first[p.cell_offset + p.nx * p.ny * p.nz]  # past the scene's sorted slots
-    for q in range(lo + lane, end, lanes):
-        K.particle_density(order[q], x, kind, mass, rest_density, k_pressure, scene, params,
-                           order, first, stale, fast, nfast, near_fast, fast_bits,
-                           max_neighbours, nbr, nnbr, x_built, static_rho, rho, volume,
-                           pressure)
+    # Density, forces and integration: each lane takes strided pieces (chunk 0: CUDA,
+    # neighbouring threads on neighbouring slots) or claims runs of `chunk` slots from
+    # the pass's counter (host threads: a core that runs slower, or starts later, takes
+    # fewer). Each particle's sums are its own, whoever works it: same bits.
+    stride = lanes
+    if chunk > 0:
+        stride = 1
+    q0 = int(piece_start(claimed, 3 * s, lo, lane, chunk))
+    while q0 < end:
+        for q in range(q0, piece_stop(q0, end, chunk), stride):
+            K.particle_density(order[q], x, kind, mass, rest_density, k_pressure, scene,
+                               params, order, first, stale, fast, nfast, near_fast,
+                               fast_bits, max_neighbours, nbr, nnbr, x_built, static_rho,
+                               rho, volume, pressure)
+        q0 = next_piece(claimed, 3 * s, lo, end, chunk)
     phase = scene_barrier(arrived, sense, stalled, s, blocks, phase, barrier_cfg)
-    for q in range(lo + lane, end, lanes):
-        K.particle_forces(order[q], x, v, kind, mass, k_adhesion, viscosity, rho, volume,
-                          pressure, scene, params, order, first, stale, fast, nfast,
-                          near_fast, fast_bits, max_neighbours, nbr, nnbr, list_bonds,
-                          max_bonds, bonds_prev, nbonds_prev, bonds_next, nbonds_next,
-                          overflow, overflow_row, accel, tool_f, flags)
+    q0 = piece_start(claimed, 3 * s + 1, lo, lane, chunk)
+    while q0 < end:
+        for q in range(q0, piece_stop(q0, end, chunk), stride):
+            K.particle_forces(order[q], x, v, kind, mass, k_adhesion, viscosity, rho, volume,
+                              pressure, scene, params, order, first, stale, fast, nfast,
+                              near_fast, fast_bits, max_neighbours, nbr, nnbr, list_bonds,
+                              max_bonds, bonds_prev, nbonds_prev, bonds_next, nbonds_next,
+                              overflow, overflow_row, accel, tool_f, flags)
+        q0 = next_piece(claimed, 3 * s + 1, lo, end, chunk)
     phase = scene_barrier(arrived, sense, stalled, s, blocks, phase, barrier_cfg)
     # finish: integrate, sum the tool force, clear the scene's per-substep scratch (nobody
     # reads it after the forces pass; the counts are zero again after any sort)
-    for i in range(lo + lane, hi, lanes):
-        K.integrate_particle(i, x, v, accel, kind, scene, params, dt, semi_implicit, bad)
+    q0 = piece_start(claimed, 3 * s + 2, lo, lane, chunk)
+    while q0 < hi:
+        for i in range(q0, piece_stop(q0, hi, chunk), stride):
+            K.integrate_particle(i, x, v, accel, kind, scene, params, dt, semi_implicit, bad)
+        q0 = next_piece(claimed, 3 * s + 2, lo, hi, chunk)
     c0 = p.cell_offset
     for c in range(c0 + lane, c0 + p.nx * p.ny * p.nz, lanes):
         near_fast[c] = 0
@@ -334,6 +392,7 @@ def scene_steps(
     max_bonds: int,
     overflow_rows: int,
     atomic_lanes: int,
+    chunk: int,
     x: wp.array[wp.vec3],
     v: wp.array[wp.vec3],
     accel: wp.array[wp.vec3],
@@ -386,6 +445,7 @@ def scene_steps(
     sense: wp.array[wp.int32],
     stalled: wp.array[wp.int32],
     barrier_cfg: wp.array[wp.uint64],
+    claimed: wp.array[wp.int32],
 ):
     # One launch per step on CUDA: dim = scenes x blocks (block0 0, block_step 1). On the
     # CPU one launch per host thread b: dim = scenes (block0 b, block_step blocks). The
@@ -417,12 +477,13 @@ def scene_steps(
             nb_next = nb0
         phase = scene_substep(
             s, p, lane, lanes, blocks, phase, alpha, first_substep, dt, inv_dt, semi_implicit,
-            weight, max_neighbours, max_bonds, overflow_row, atomic_lanes, x, v, accel, x_local,
+            weight, max_neighbours, max_bonds, overflow_row, atomic_lanes, chunk, x, v, accel,
+            x_local,
             x_built, kind, mass, rest_density, k_pressure, k_adhesion, viscosity, rho, volume,
             pressure, static_rho, scene, params, pose_from_p, pose_from_q, pose_to_p, pose_to_q,
             stale, unsorted, fast, nfast, near_fast, fast_bits, sort_now, keys, counts, first,
             order, scan_part, nbr, nnbr, list_bonds, bonds_prev, nb_prev, bonds_next, nb_next,
             overflow, tool_f, flags, tool_start, tool_slots, force_out, torque_out, bad,
-            arrived, sense, stalled, barrier_cfg)
+            arrived, sense, stalled, barrier_cfg, claimed)
     if thread == 0 and stalled[s] != 0:
         bad[s] = 1  # a barrier gave up: this step's results are void (the solver says why)

@@ -38,8 +38,12 @@ ex = WarpExampleSPH(len(spec.kinds), 10, "cpu")
 for _ in range(3):
     ex.step()
 times: dict[str, list[float]] = {name: [] for name in solvers} | {"example": []}
+names = list(solvers)
 for k in range(start, start + steps):
-    for name, (s, sid) in solvers.items():
+    # the solvers' order turns each step: the first after the one-thread example finds the
+    # second core idle (on a VM, descheduled), which an A/A run showed costs up to ~10 %
+    for name in names[k % len(names):] + names[:k % len(names)]:
+        s, sid = solvers[name]
         s.set_tool_pose(sid, paper_tool_path(geo, k), (0, 0, 0, 1))
         t0 = time.perf_counter()
         s.step()

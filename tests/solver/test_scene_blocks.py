@@ -12,6 +12,7 @@ contract other products), so there the runs agree to rounding.
 from __future__ import annotations
 
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -25,14 +26,24 @@ FIELDS = ("positions", "velocities", "kinds", "bonded", "touching_wall", "tool_f
 
 
 def _run(device: str, scene_blocks: bool, steps: int = STEPS, block_threads: int | None = None,
-         cpu_threads: int | None = None):
+         cpu_threads: int | None = None, late_thread_s: float = 0.0):
     """Three paper scenes on different tool paths; one gets particles at step 8, one
-    leaves at step 16 (the others are copied into a new layout)."""
+    leaves at step 16 (the others are copied into a new layout). late_thread_s: host
+    threads but the first start their launch this much later."""
     spec, geo = paper_scene()
     spec.capacity = len(spec.kinds) + 64
     solver = BatchedSolver(dt=4e-5, substeps=2, device=device, tiled=False,
                            scene_blocks=scene_blocks, block_threads=block_threads,
                            cpu_threads=cpu_threads)
+    if late_thread_s > 0.0:
+        parallel = solver._parallel
+
+        def late(launches: list):
+            return parallel([launches[0]] + [
+                lambda launch=launch: (time.sleep(late_thread_s), launch())
+                for launch in launches[1:]])
+
+        solver._parallel = late
     sids = [solver.add_scene(spec) for _ in range(3)]
     runs: dict[int, list] = {sid: [] for sid in sids}
     for k in range(steps):
@@ -79,6 +90,19 @@ def test_scene_blocks_match_the_launch_path(device: str, cpu_threads: int,
             for name in FIELDS:
                 assert np.array_equal(getattr(a, name), getattr(b, name)), (sid, k, name)
 
+
+
+def test_host_threads_share_a_scene_unevenly_and_keep_the_bits() -> None:
+    # Two blocks of each scene on host threads claim their passes' slots in chunks, so a
+    # thread that starts (or runs) late takes fewer: here the partner starts each step
+    # 2 ms late, so the first thread claims all of the first passes. Every slot is still
+    # worked once a pass: the launch path's bits.
+    launches, _ = _run("cpu", scene_blocks=False, steps=12)
+    late, _ = _run("cpu", scene_blocks=True, steps=12, cpu_threads=4, late_thread_s=0.002)
+    for sid, states in launches.items():
+        for k, (a, b) in enumerate(zip(states, late[sid], strict=True)):
+            for name in FIELDS:
+                assert np.array_equal(getattr(a, name), getattr(b, name)), (sid, k, name)
 
 def test_scene_blocks_refuse_a_scene_too_large_for_them() -> None:
     solver = BatchedSolver(dt=4e-5, device="cpu", scene_blocks=True)

@@ -18,22 +18,17 @@ import json
 import os
 import platform
 import secrets
-import socket
 import subprocess
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
+from fillsim.ports import free_port
+
 TARGET_P99_US = 100.0
 TARGET_MISSED = 0.001
 LAB = "bench"
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _spawn(args: list[str], ready: str, timeout: float = 300.0) -> subprocess.Popen:
@@ -150,7 +145,7 @@ def bench(seconds: float, rate_hz: float = 1000.0, server: str = "auto",
     from .devices.sim import SimulatedHand
     from .haptic import ClientConfig, HapticClient
 
-    port, sid, token = _free_port(), f"bench-{secrets.token_hex(3)}", secrets.token_bytes(16)
+    port, sid, token = free_port(), f"bench-{secrets.token_hex(3)}", secrets.token_bytes(16)
     info = machine()
     proc, server_name, anchor = _start_server(port, sid, token, server)
     try:

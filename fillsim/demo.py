@@ -38,6 +38,7 @@ from typing import Any
 
 from fillsim.arguments import number, port
 from fillsim.parent_watch import child_env
+from fillsim.ports import free_port
 from fillsim.schemas.scores import FRACTION_UNITS
 
 DEMO_LAB = "demo"
@@ -85,12 +86,6 @@ def _builtin_exercise(name: str) -> str:
         raise argparse.ArgumentTypeError(
             f"no built-in exercise {name!r}; choose from {', '.join(names)}")
     return name
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def _check_port_free(port_number: int, flag: str) -> None:
@@ -390,8 +385,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace, children: list[Any]) -> int:
-    http_port = args.port or _free_port()
-    zenoh_port = args.zenoh_port or _free_port()
+    http_port = args.port or free_port()
+    zenoh_port = args.zenoh_port or free_port()
     _check_port_free(http_port, "--port")
     _check_port_free(zenoh_port, "--zenoh-port")
     base = f"http://127.0.0.1:{http_port}"

@@ -13,6 +13,8 @@ from pathlib import Path
 
 import pytest
 
+from fillsim.ports import free_port
+
 ENV = {**os.environ, "FILLSIM_ENVIRONMENT": "development", "PYTHONUNBUFFERED": "1"}
 ENV.pop("FILLSIM_PASSWORD", None)
 TOKEN = "ab" * 16
@@ -32,12 +34,6 @@ def refused(proc: subprocess.CompletedProcess[str], rc: int, *words: str) -> str
     for word in words:
         assert word in out, out[-3000:]
     return out
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 @pytest.fixture

@@ -19,13 +19,9 @@ import threading
 import time
 from pathlib import Path
 
+from fillsim.ports import free_port
+
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def port_is_free(port: int) -> bool:

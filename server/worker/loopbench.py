@@ -14,7 +14,6 @@ import json
 import logging
 import queue
 import secrets
-import socket
 import subprocess
 import sys
 import time
@@ -23,17 +22,12 @@ import numpy as np
 from fillsim.schemas import keys, wire
 from fillsim.schemas.control import StartSession
 
+from fillsim.ports import free_port
 from fillsim.zenoh_session import open_session
 
 from .rpc_client import WorkerClient, discover_workers
 
 LAB = "bench"
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -50,7 +44,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.WARNING)
 
-    ep = f"tcp/127.0.0.1:{_free_port()}"
+    ep = f"tcp/127.0.0.1:{free_port()}"
     router = open_session("router", listen=[ep])
     zc = open_session("client", connect=[ep])
     cmd = [sys.executable, "-m", "fillsim.server.worker.run_worker", "--lab", LAB,

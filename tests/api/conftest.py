@@ -3,7 +3,6 @@ another, a real SQLite file in tmp, a fake worker joined over zenoh, users of ea
 
 from __future__ import annotations
 
-import socket
 import threading
 import time
 from collections.abc import Iterator
@@ -18,18 +17,13 @@ from fillsim.server.api.security import hash_password
 from fillsim.server.settings import Settings
 from fillsim.server.store import users as user_queries
 
+from fillsim.ports import free_port
 from fillsim.zenoh_session import open_session
 
 from .fake_worker import FakeWorker
 
 ADMIN_PASSWORD = "admin-password-1"
 PASSWORD = "student-password-1"
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @dataclass

@@ -18,9 +18,8 @@ import pytest
 from fillsim.schemas import wire
 from websockets.sync.client import connect
 
+from fillsim.ports import free_port
 from fillsim.zenoh_session import open_session
-
-from .conftest import free_port
 
 pytestmark = pytest.mark.skipif(importlib.util.find_spec("warp") is None,
                                 reason="warp is not installed")

@@ -13,9 +13,9 @@ import time
 
 import httpx
 
+from fillsim.ports import free_port
 from fillsim.zenoh_session import open_session
 
-from .conftest import free_port
 from .fake_worker import FakeWorker
 
 LAB = "killlab"

@@ -36,7 +36,6 @@ import argparse
 import json
 import os
 import re
-import socket
 import subprocess
 import sys
 import time
@@ -50,6 +49,8 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tests" / "web"))
 
 from chromium import CHROMIUM, CHROMIUM_ARGS  # noqa: E402 - the web tests' own launch
+
+from fillsim.ports import free_port  # noqa: E402
 
 OUT = ROOT / "tests" / "benchmarks" / "results" / "render"
 BASE_ARGS = CHROMIUM_ARGS  # as the web tests: software WebGL by SwiftShader
@@ -129,12 +130,6 @@ RENDERER_JS = """() => {
            vendor: gl.getParameter(ext ? ext.UNMASKED_VENDOR_WEBGL : gl.VENDOR),
            version: gl.getParameter(gl.VERSION) };
 }"""
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def git_commit() -> str:

@@ -1,4 +1,4 @@
-"""Helpers of the client tests: free ports, server processes, a client loop on a thread.
+"""Helpers of the client tests: server processes, a client loop on a thread.
 
 Servers run as processes of their own (router mode on tcp/127.0.0.1:<free port>) so a test
 can kill and restart them; the client connects in client mode, as in a lab.
@@ -7,7 +7,6 @@ can kill and restart them; the client connects in client mode, as in a lab.
 from __future__ import annotations
 
 import os
-import socket
 import subprocess
 import sys
 import threading
@@ -19,12 +18,6 @@ from fillsim.client.devices.base import Device
 from fillsim.client.haptic import ClientConfig, HapticClient
 
 LAB = "clientlab"
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def wait_for(pred: Callable[[], object], timeout: float = 10.0, step: float = 0.02) -> object:

@@ -7,8 +7,10 @@ from __future__ import annotations
 import secrets
 
 import numpy as np
-from client_testkit import ClientThread, free_port, standin, stop, wait_for
+from client_testkit import ClientThread, standin, stop, wait_for
 from fillsim.client.devices.sim import SimulatedHand
+
+from fillsim.ports import free_port
 
 MAX_FORCE = 6.0
 

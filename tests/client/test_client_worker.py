@@ -10,12 +10,13 @@ import time
 
 import numpy as np
 import pytest
-from client_testkit import LAB, ClientThread, free_port, router, spawn, stop, wait_for
+from client_testkit import LAB, ClientThread, router, spawn, stop, wait_for
 from fillsim.client.devices.sim import SimulatedHand
 from fillsim.client.trajectory import Keyframe, Trajectory
 from fillsim.schemas import keys, wire
 from test_client_standin import assert_watchdog_bound, observed_energy
 
+from fillsim.ports import free_port
 from fillsim.zenoh_session import open_session
 
 pytest.importorskip("warp", reason="the worker needs Warp")

@@ -14,7 +14,9 @@ import urllib.request
 from pathlib import Path
 
 import pytest
-from deploy_helpers import DEPLOY, free_port
+from deploy_helpers import DEPLOY
+
+from fillsim.ports import free_port
 
 NGINX = shutil.which("nginx") or ("/usr/sbin/nginx" if Path("/usr/sbin/nginx").exists() else None)
 pytestmark = pytest.mark.skipif(

@@ -17,7 +17,9 @@ from pathlib import Path
 
 import pytest
 import zenoh
-from deploy_helpers import DEPLOY, free_port, read_env
+from deploy_helpers import DEPLOY, read_env
+
+from fillsim.ports import free_port
 
 FILLSIM = Path(sys.executable).parent / "fillsim"
 

@@ -15,7 +15,9 @@ from pathlib import Path
 
 import pytest
 import zenoh
-from deploy_helpers import DEPLOY, free_port
+from deploy_helpers import DEPLOY
+
+from fillsim.ports import free_port
 
 ROUTER_FILE = DEPLOY / "zenoh" / "router.json5"
 CLIENT_FILE = DEPLOY / "zenoh" / "client.json5"

@@ -13,7 +13,6 @@ import json
 import os
 import secrets
 import signal
-import socket
 import sqlite3
 import subprocess
 import sys
@@ -25,6 +24,8 @@ from typing import Any
 
 import httpx
 
+from fillsim.ports import free_port
+
 REPO = Path(__file__).resolve().parents[2]
 ARTIFACTS = REPO / "test-artifacts"
 WORKER_WAIT_S = 420.0  # a first start compiles the solver's kernels on Warp's CPU device
@@ -33,12 +34,6 @@ WORKER_WAIT_S = 420.0  # a first start compiles the solver's kernels on Warp's C
 CPU_SCALE = 0.05
 CPU_SUBSTEPS = 4
 EXERCISE = "box_practice"
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def wait_for(pred, timeout: float, step: float = 0.1, what: str = "condition"):

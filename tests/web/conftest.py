@@ -6,7 +6,6 @@ and a student, and Debian's Chromium driven by Playwright (no browser download).
 from __future__ import annotations
 
 import shutil
-import socket
 import threading
 import time
 from collections.abc import Iterator
@@ -16,6 +15,8 @@ from pathlib import Path
 import httpx
 import pytest
 
+from fillsim.ports import free_port
+
 from .chromium import CHROMIUM, CHROMIUM_ARGS  # noqa: F401 - also imported from here
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -23,12 +24,6 @@ ARTIFACTS = ROOT / "test-artifacts" / "web"
 LAB = "weblab"
 PASSWORD = "web-test-password-1"
 WORKER_SCALE = 0.12  # particles enough to see, few enough for Warp's CPU device
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _skip_reason() -> str | None:

@@ -12,7 +12,9 @@ import time
 import httpx
 import pytest
 
-from .conftest import PASSWORD, _skip_reason, free_port
+from fillsim.ports import free_port
+
+from .conftest import PASSWORD, _skip_reason
 from .test_browser import login, new_page
 
 pytestmark = pytest.mark.browser

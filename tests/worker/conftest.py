@@ -17,11 +17,11 @@ from worker_testkit import (
     LAB,
     Channel,
     Driver,
-    free_port,
     layers_ready,
     make_worker,
 )
 
+from fillsim.ports import free_port
 from fillsim.zenoh_session import open_session
 
 

@@ -8,7 +8,6 @@ box_practice exercise at a small scale so Warp's CPU device keeps up.
 from __future__ import annotations
 
 import queue
-import socket
 import threading
 import time
 from collections.abc import Callable
@@ -31,12 +30,6 @@ def layers_ready() -> str | None:
     except (ImportError, AttributeError) as exc:
         return f"solver or exercise layer not available yet: {exc}"
     return None
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def wait_for(pred: Callable[[], object], timeout: float = 10.0, step: float = 0.02) -> object:

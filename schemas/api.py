@@ -302,6 +302,15 @@ class FrameAck(_Request):
     ack: int = Field(ge=0, le=2**32 - 1)
 
 
+class NotesChanged(_Reply):
+    """The hub to a viewer on the frames WebSocket (a text message): the attempt's notes
+    changed (a tutor added, corrected or deleted one, or its student read them); the view
+    asks for them again (GET /api/sessions/{sid}/feedback). `notes` counts the changes
+    since this socket opened."""
+
+    notes: int = Field(ge=1)
+
+
 FRAME_ACK_WINDOW = 2  # frames in flight past the last receipt: 60 frames/s up to ~30 ms RTT
 
 

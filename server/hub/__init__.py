@@ -27,6 +27,7 @@ from fillsim.schemas.keys import session_key
 from fillsim.server.hub.counters import HubCounters
 from fillsim.server.hub.directory import WorkerDirectory
 from fillsim.server.hub.errors import HubError, NotLive, NoWorker, StudentBusy, WorkerFailed
+from fillsim.server.hub.note_signals import NoteSignals
 from fillsim.server.hub.recorder import Recorder
 from fillsim.server.hub.relay import FrameRelay
 from fillsim.server.hub.replay import ReplayRegistry, ReplaySession, build_spec, recorded_scale
@@ -56,6 +57,7 @@ class Hub:
         self.replays = ReplayRegistry()
         self.directory = WorkerDirectory(session, lab, rpc_timeout_s)
         self.relay = FrameRelay(session, lab, self.counters)
+        self.note_signals = NoteSignals()
         self.recorder = Recorder(session, lab, self.registry, store.writer, self.counters,
                                  self._on_final)
 

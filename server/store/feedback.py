@@ -68,11 +68,12 @@ def edit(conn: sa.Connection, feedback_id: int, text: str) -> None:
                  .values(text=text, edited_at=time.time(), read_at=None))
 
 
-def mark_read(conn: sa.Connection, attempt_id: int) -> None:
-    """The attempt's student has opened its notes: those new to them are read now."""
-    conn.execute(feedback.update()
-                 .where(feedback.c.attempt_id == attempt_id, feedback.c.read_at.is_(None))
-                 .values(read_at=time.time()))
+def mark_read(conn: sa.Connection, attempt_id: int) -> int:
+    """The attempt's student has opened its notes: those new to them are read now.
+    Returns how many were new."""
+    return conn.execute(feedback.update()
+                        .where(feedback.c.attempt_id == attempt_id, feedback.c.read_at.is_(None))
+                        .values(read_at=time.time())).rowcount
 
 
 def delete(conn: sa.Connection, feedback_id: int) -> None:

@@ -6,8 +6,11 @@ from __future__ import annotations
 
 import csv
 import io
+import time
 
 import pytest
+from fillsim.schemas.api import NotesChanged
+from websockets.sync.client import connect
 
 from .conftest import own_lab
 
@@ -193,3 +196,61 @@ def test_a_note_is_new_to_the_student_until_they_open_it_and_again_once_correcte
         assert anonymous.post(f"/api/sessions/{sid}/feedback/read").status_code == 401
     with lab.client("alice") as c:
         assert c.post("/api/sessions/no-such-session/feedback/read").status_code == 404
+
+
+def _next_text(ws) -> str:
+    """The next text message of a frames socket (its binary STATIC and FRAMEs skipped)."""
+    end = time.monotonic() + 10.0
+    while time.monotonic() < end:
+        message = ws.recv(timeout=10)
+        if isinstance(message, str):
+            return message
+    raise AssertionError("no text message on the frames socket within 10 s")
+
+
+def _texts_within(ws, seconds: float) -> list[str]:
+    """The text messages a frames socket brings in the next `seconds` (its frames go on)."""
+    end = time.monotonic() + seconds
+    texts = []
+    while (left := end - time.monotonic()) > 0:
+        try:
+            message = ws.recv(timeout=left)
+        except TimeoutError:
+            break
+        if isinstance(message, str):
+            texts.append(message)
+    return texts
+
+
+def test_the_live_views_are_told_at_once_when_the_notes_change(lab):
+    """Each frame socket of a live attempt gets a NotesChanged text whenever its notes
+    change: a tutor's note, its student's reading (only when something was new), a
+    correction, a deletion. A view asks for the notes then, not at its next poll."""
+    with lab.client("bob") as c:
+        r = c.post("/api/sessions", json={"exercise": "box_practice"})
+        assert r.status_code == 201, r.text
+        sid = r.json()["session_id"]
+    url = lab.base_url.replace("http://", "ws://") + f"/api/sessions/{sid}/frames?token="
+    try:
+        with connect(url + lab.tokens["bob"], open_timeout=10) as student, \
+                connect(url + lab.tokens["tutor"], open_timeout=10) as tutor:
+            for ws in (student, tutor):
+                assert isinstance(ws.recv(timeout=10), bytes)  # STATIC: the socket is set up
+            with lab.client("tutor") as c:
+                note = c.post(f"/api/sessions/{sid}/feedback", json={"text": NOTE}).json()
+            for ws in (student, tutor):
+                assert NotesChanged.model_validate_json(_next_text(ws)).notes == 1
+            with lab.client("bob") as c:
+                assert c.post(f"/api/sessions/{sid}/feedback/read").status_code == 200
+                assert c.post(f"/api/sessions/{sid}/feedback/read").status_code == 200  # none new
+            assert NotesChanged.model_validate_json(_next_text(tutor)).notes == 2
+            with lab.client("tutor") as c:
+                c.patch(f"/api/sessions/{sid}/feedback/{note['id']}", json={"text": "Better."})
+                assert c.delete(f"/api/sessions/{sid}/feedback/{note['id']}").status_code == 204
+            # the second reading changed nothing and told nothing: from 2 to 4 (changes
+            # that come close together may fold into one message: the count says how many)
+            told = [NotesChanged.model_validate_json(m).notes for m in _texts_within(tutor, 1.5)]
+            assert told and told[-1] == 4 and told == sorted(set(told)), told
+    finally:
+        with lab.client("bob") as c:
+            assert c.post(f"/api/sessions/{sid}/end").status_code == 200

@@ -229,9 +229,10 @@ def test_tutor_sees_and_opens_the_session(lab, browser, student_page, shots):
 
 
 def test_a_watching_tutors_note_reaches_the_live_student(lab, browser, student_page):
-    """A tutor watching a live attempt writes a note; the student's view shows it within
-    seconds as written (text, not HTML), marked new; the tutor's view then says the
-    student read it; it is the attempt's feedback, kept for its report."""
+    """A tutor watching a live attempt writes a note; the student's view shows it at once
+    as written (text, not HTML), marked new; the tutor's view then says the student read
+    it; it is the attempt's feedback, kept for its report. "At once": both views learn of
+    the change on their frame sockets (NotesChanged), well before their 15 s poll."""
     sid = student_page.evaluate("window.__fillsim.sessionId")
     assert student_page.is_hidden("#live-notes")  # no notes yet, and no box for a student
     page = tutor_page(browser, lab, f"/student.html?session={sid}")
@@ -245,13 +246,15 @@ def test_a_watching_tutors_note_reaches_the_live_student(lab, browser, student_p
     page.wait_for_selector("#live-note-list li", timeout=30_000)
     assert page.input_value("#live-note-text") == ""
     student_page.wait_for_selector("#live-notes:not([hidden]) #live-note-list li.unread",
-                                   timeout=30_000)
+                                   timeout=8_000)
+    assert student_page.evaluate("window.__fillsim.notes.told") >= 1  # pushed, not polled
     assert student_page.text_content("#live-note-list li .feedback-text") == note
     assert student_page.locator("#live-note-list i").count() == 0  # shown as text
     assert student_page.text_content("#live-note-list li .new-note") == "New"
     assert student_page.is_hidden("#live-note-form")
     page.wait_for_function("(document.querySelector('#live-note-list li .hint')?.textContent"
-                           " ?? '').includes('· read by the student ')", timeout=30_000)
+                           " ?? '').includes('· read by the student ')", timeout=8_000)
+    assert page.evaluate("window.__fillsim.notes.told") >= 2  # its own note, then the reading
     with lab.client("tutor") as c:
         notes = c.get(f"/api/sessions/{sid}/feedback").json()
         assert [n["text"] for n in notes] == [note] and notes[0]["read_at"] is not None

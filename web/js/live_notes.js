@@ -1,15 +1,18 @@
 // live_notes.js: tutors' notes during a live attempt, in the live view's HUD. A tutor
 // watching the attempt writes a short note ("condense the distal corner first"); the
-// student's view shows it within a few seconds, marked new until seen there, and the
-// tutor's view says when the student read it. The notes are the attempt's feedback
-// (feedback.js, /api/sessions/{id}/feedback): they stay in its progress report.
+// student's view shows it at once (the frame socket's NotesChanged), marked new until
+// seen there, and the tutor's view says when the student read it. The notes are the
+// attempt's feedback (feedback.js, /api/sessions/{id}/feedback): they stay in its
+// progress report.
 
 import { call } from "./api.js";
 import { loadAuth } from "./auth.js";
 import { $, sidParams } from "./page.js";
 import { MAX_FEEDBACK, canWrite, noteItem } from "./feedback.js";
 
-export const POLL_MS = 4000;
+// Asked for again when the frame socket says they changed; this poll covers a socket
+// that is down (it reconnects by itself).
+export const POLL_MS = 15_000;
 export const SHOWN = 3; // the latest notes in the HUD (all of them in the report)
 // A note stays marked new this long after it first showed (its student is busy with the
 // tool; the hub has it read from the first showing).
@@ -35,6 +38,7 @@ export class LiveNotes {
     this.sig = null;
     this.timer = null;
     this.firstShown = new Map(); // note id -> when this view first showed it unread
+    this.told = 0; // NotesChanged messages of the frame socket
   }
 
   /** Marked new: unread and not yet seen on a visible page here, or first seen so less
@@ -52,6 +56,12 @@ export class LiveNotes {
   start() {
     this.refresh();
     this.timer = setInterval(() => this.refresh(), POLL_MS);
+  }
+
+  /** The frame socket's NotesChanged: ask now (unless stopped). */
+  changed() {
+    this.told++;
+    if (this.timer !== null) this.refresh();
   }
 
   /** The attempt ended: the notes stay on screen, no more are asked for or sent. */

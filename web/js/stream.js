@@ -15,7 +15,7 @@ export class FrameStream {
   /**
    * @param {import('./wire.js').Wire} wire
    * @param {string} sessionId
-   * @param {{onStatic?:Function,onFrame?:Function,onStatus?:Function,path?:string,query?:object}} opts
+   * @param {{onStatic?:Function,onFrame?:Function,onStatus?:Function,onNotes?:Function,path?:string,query?:object}} opts
    */
   constructor(wire, sessionId, opts = {}) {
     this.wire = wire;
@@ -25,6 +25,8 @@ export class FrameStream {
     this.onStatic = opts.onStatic ?? (() => {});
     this.onFrame = opts.onFrame ?? (() => {});
     this.onStatus = opts.onStatus ?? (() => {});
+    // NotesChanged (schemas/api.py): the attempt's notes changed; ask for them again
+    this.onNotes = opts.onNotes ?? (() => {});
     this.status = "connecting";
     this.attempt = 0;
     this.framesReceived = 0;
@@ -74,7 +76,10 @@ export class FrameStream {
   }
 
   _message(data) {
-    if (typeof data === "string") { // the hub's only text: why it refused a receipt
+    if (typeof data === "string") { // NotesChanged, or why the hub refused a receipt
+      let text = null;
+      try { text = JSON.parse(data); } catch { /* not JSON: told as it came */ }
+      if (text && Number.isInteger(text.notes)) { this.onNotes(text.notes); return; }
       this.refusedReceipts++;
       console.warn("FillSim: the frame stream says:", data);
       return;

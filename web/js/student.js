@@ -228,7 +228,7 @@ async function runSession(wire, sid, watching) {
     hud.showRefused(reason, { loginExpired: !(await loginHolds()) });
   };
 
-  const probe = { frames: 0, statics: 0, lastFrame: null, sessionId: sid, webgl: gl, store, view, live, drive, hud, sender };
+  const probe = { frames: 0, statics: 0, lastFrame: null, sessionId: sid, webgl: gl, store, view, live, drive, hud, sender, notes };
   window.__fillsim = probe;
   let bounds = null; // the scene's [lo, hi] from its STATIC message
   let needSync = true, lastFrames = 0, lastT = performance.now(), frameRate = 0;
@@ -270,6 +270,7 @@ async function runSession(wire, sid, watching) {
       }
       if (f.flags & wire.flags.FRAME_ENDED) showEnded();
     },
+    onNotes: () => notes.changed(),
     onStatus: (s, d) => {
       hud.showConnection(s, d);
       if (s === "refused") closeForGood(d);

@@ -5,6 +5,7 @@ whenever the socket is free one FRAME with everything the viewer lacks (latest w
 A viewer that acknowledges frames (FrameAck text messages) has at most FRAME_ACK_WINDOW
 of them in flight: a free socket only means the kernel took the bytes, and a slow
 browser would otherwise see seconds-old states from its receive queue.
+A NotesChanged text tells the viewer that the attempt's notes changed (hub/note_signals.py).
 `/api/sessions/{sid}/drive?token=<jwt>` takes JSON PoseInput messages from the
 session's own student and answers each with a JSON PoseAccepted (latest force).
 Refusals close the socket with 4401 (no valid token), 4403 (not yours), 4404 (no such
@@ -25,7 +26,7 @@ from dataclasses import dataclass
 
 from fastapi import APIRouter, Query, WebSocket, WebSocketDisconnect
 from fillsim.schemas import wire
-from fillsim.schemas.api import FRAME_ACK_WINDOW, FrameAck, PoseAccepted, PoseInput
+from fillsim.schemas.api import FRAME_ACK_WINDOW, FrameAck, NotesChanged, PoseAccepted, PoseInput
 from fillsim.server.api.deps import can_see_student, user_from_token
 from fillsim.server.api.routes.sessions import force_reading
 from fillsim.server.hub import HubError
@@ -156,6 +157,9 @@ async def session_frames(
     receiver = asyncio.create_task(read_receipts(websocket, receipts, changed))
     watcher = asyncio.create_task(watch_token(websocket, token))
     view.watch(loop, changed)
+    notes = hub.note_signals
+    notes.watch(session_id, loop, changed)
+    notes_base = notes_told = notes.count(session_id)
     last_sent = time.monotonic()
     timeout: float | None = None
     try:
@@ -172,6 +176,10 @@ async def session_frames(
             else:
                 waiter.cancel()  # a receipt is overdue: send the latest state anyway
             timeout = None
+            if notes.count(session_id) != notes_told:  # ahead of any frame held back
+                notes_told = notes.count(session_id)
+                await websocket.send_text(
+                    NotesChanged(notes=notes_told - notes_base).model_dump_json())
             held_s = time.monotonic() - last_sent
             if receipts.window_full(cursor.seq) and held_s < RECEIPT_WAIT_S:
                 # its receipt sets `changed`; what changes meanwhile folds
@@ -193,6 +201,7 @@ async def session_frames(
         return
     finally:
         view.unwatch(loop, changed)
+        notes.unwatch(session_id, loop, changed)
         for task in (receiver, watcher):
             task.cancel()
             with contextlib.suppress(asyncio.CancelledError, Exception):

@@ -10,13 +10,14 @@ from fastapi import APIRouter, HTTPException, status
 from fillsim.schemas.api import ErrorBody, FeedbackCreate, FeedbackPublic, FeedbackUpdate, Role
 from fillsim.server.api.deps import CurrentUser, HubDep, IdPath, SessionDep, TutorUser
 from fillsim.server.api.routes.sessions import SessionIdPath, visible_attempt
+from fillsim.server.hub import Hub
 from fillsim.server.store import feedback as feedback_queries
 
 router = APIRouter(prefix="/sessions", tags=["feedback"])
 ERRORS = {401: {"model": ErrorBody}, 403: {"model": ErrorBody}, 404: {"model": ErrorBody}}
 
 
-def _changed(conn: sa.Connection, hub: HubDep, session_id: str) -> None:
+def _changed(conn: sa.Connection, hub: Hub, session_id: str) -> None:
     """Committed, then told to the attempt's live views (their frame sockets)."""
     conn.commit()
     hub.note_signals.bump(session_id)

@@ -176,8 +176,9 @@ async def session_frames(
             else:
                 waiter.cancel()  # a receipt is overdue: send the latest state anyway
             timeout = None
-            if notes.count(session_id) != notes_told:  # ahead of any frame held back
-                notes_told = notes.count(session_id)
+            told = notes.count(session_id)
+            if told != notes_told:  # ahead of any frame held back
+                notes_told = told
                 await websocket.send_text(
                     NotesChanged(notes=notes_told - notes_base).model_dump_json())
             held_s = time.monotonic() - last_sent

@@ -75,6 +75,15 @@ def _log(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
 
+def _blocks_per_scene(solver) -> int | None:
+    if not getattr(solver, "scene_blocks", False):
+        return None
+    try:
+        return solver._blocks_per_scene(solver._threads)
+    except TypeError:  # an older solver copy (gpu_session.sh benches them with this bench)
+        return solver._blocks_per_scene()
+
+
 def _median_rates(calls, device, sph_steps_per_call: int, repeats: int, min_time: float
                   ) -> list[float]:
     """Median SPH steps/s of each call over `repeats` samples of >= min_time each.
@@ -190,7 +199,11 @@ def run(args: argparse.Namespace) -> int:
             for _ in range(warm_calls):
                 example.step()
             calls.append(example.step)
+        chooser = getattr(case.solver, "_chooser", None)  # CPU: one host thread or all
+        before = dict(chooser.steps) if chooser is not None else {}
         rates = _median_rates(calls, device, args.substeps, args.repeats, args.min_time)
+        at_widths = ({str(w): n - before[w] for w, n in chooser.steps.items()}
+                     if chooser is not None else None)
         rate, ref = rates[0], (rates[1] if len(rates) > 1 else None)
         if len(calls) > 1:
             del example
@@ -203,10 +216,11 @@ def run(args: argparse.Namespace) -> int:
             "ratio": None if ref is None else round(rate / ref, 3),
             "tiled": case.solver._tiled(),
             "shape": "blocks" if getattr(case.solver, "scene_blocks", False) else "launches",
-            "blocks_per_scene": (case.solver._blocks_per_scene()
-                                 if getattr(case.solver, "scene_blocks", False) else None),
+            "blocks_per_scene": _blocks_per_scene(case.solver),
             "neighbour_skin": getattr(case.solver, "neighbour_skin", None),
             "host_threads": getattr(case.solver, "_threads", 1),
+            # timed steps by the host threads they ran on (the solver's own choice)
+            "steps_at_host_threads": at_widths,
         })
         _log(f"[bench] {name}: {rate:.1f} steps/s per scene"
              + ("" if ref is None else f", example {ref:.1f}, ratio {rate / ref:.2f}"))

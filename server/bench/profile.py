@@ -49,7 +49,7 @@ def _replay_us(dev, fns: list, repeats: int = REPEATS, samples: int = 15) -> flo
 def graph_profile(solver, dev) -> dict[str, float]:
     """Each op's cost inside a CUDA graph, and the whole substep's."""
     parity = solver._substeps_done % 2
-    ops = solver._ops.get(parity) or solver._substep_ops(parity)
+    ops = solver._ops_for(parity, solver._step_width())
     solver._capture(parity, ops)  # loads the modules and warms the sort's scratch memory
     a, T = solver._arrays, solver._total
     by_label = dict(zip(LABELS, ops, strict=True))
@@ -79,8 +79,7 @@ def profile_case(name: str, device: str, calls: int = 30, tiled: bool | None = N
         case.drive(warm + k)
         solver._upload_poses()
         parity = solver._substeps_done % 2
-        ops = solver._ops.get(parity) or solver._substep_ops(parity)
-        solver._ops[parity] = ops
+        ops = solver._ops_for(parity, solver._step_width())
         assert len(ops) == len(LABELS)
         for label, op in zip(LABELS, ops, strict=True):
             wp.synchronize_device(dev)

@@ -13,6 +13,7 @@ from __future__ import annotations
 import ctypes
 import math
 import os
+import time
 import warnings
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -23,6 +24,7 @@ import warp as wp
 from . import kernels as K
 from . import scene_blocks as B
 from .constants import NEIGHBOUR_SKIN, KernelConstants
+from .host_threads import HostThreadChooser
 from .stability import stability_bounds
 from .types import BudgetExceeded, Kind, SceneSpec, SceneState, SolverBlowup, StabilityReport
 
@@ -199,6 +201,9 @@ class BatchedSolver:
         self._blocks_choice = blocks_per_scene
         self._block_threads = self._block_threads_for(block_threads)
         self._threads = self._host_threads(cpu_threads)
+        # unless told how many: one thread or all, whichever steps faster now
+        self._chooser = (HostThreadChooser(self._threads)
+                         if cpu_threads is None and self._threads > 1 else None)
         self._lanes = self._lanes_for(tile_lanes)
         self._pool = (ThreadPoolExecutor(self._threads - 1, thread_name_prefix="sph")
                       if self._threads > 1 else None)
@@ -384,7 +389,9 @@ class BatchedSolver:
             rows, dtype=K.PackedRow, device="cpu", pinned=self.device.is_cuda
         )
         self._graphs.clear()
-        self._ops: dict[int, list] = {}  # recorded launches per bond-buffer parity
+        self._ops: dict[tuple[int, int], list] = {}  # launches per (bond parity, width)
+        if self._chooser is not None:
+            self._chooser.restart()
         self._sort_view = a["sort_now"].numpy() if not dev.is_cuda else None
         self._poses_dirty = True
         self._upload_poses()
@@ -686,15 +693,23 @@ class BatchedSolver:
             self._mark_stale(sc)
 
     # ------------------------------------------------------------------ step
-    def _substep_ops(self, parity: int) -> list:
+    def _ops_for(self, parity: int, width: int) -> list:
+        key = (parity, width)
+        ops = self._ops.get(key)
+        if ops is None:
+            ops = self._ops[key] = self._substep_ops(parity, width)
+        return ops
+
+    def _substep_ops(self, parity: int, width: int) -> list:
         """The launches of one step (all substeps) as recorded commands, replayed cheaply.
 
         Each op is a callable; kernels are Warp `Launch` records, so a CPU step pays no
         per-launch argument packing (~70 us a launch on the 2-core box, more than the small
-        kernels themselves). The same ops are captured into the CUDA graph.
+        kernels themselves). The same ops are captured into the CUDA graph. width: the host
+        threads the passes are split over (CPU).
         """
         if self.scene_blocks:
-            return [self._scene_steps_launch(parity)]
+            return [self._scene_steps_launch(parity, width)]
         a = self._arrays
         dev = self.device
         T = self._total
@@ -711,7 +726,7 @@ class BatchedSolver:
         def rec_pass(serial, tiled, inputs, rows=()):
             # rows: the forces pass's overflow counters per scene (one per host thread)
             if not self._tiled():
-                nt = max(1, min(self._threads, T // MIN_SLOTS_PER_THREAD))
+                nt = self._host_share(width)
                 return self._parallel([
                     rec(serial, (T - w + nt - 1) // nt, [w, nt, *rows, *inputs])
                     for w in range(nt)])
@@ -778,18 +793,19 @@ class BatchedSolver:
         return (not self.device.is_cuda and self._tiled_choice is None
                 and all(sc.capacity <= EPOCH_GRID_MAX_SLOTS for sc in self._scenes.values()))
 
-    def _blocks_per_scene(self) -> int:
+    def _blocks_per_scene(self, width: int) -> int:
         """Scene blocks: blocks a scene, several only while all fit one per SM (a scene
-        barrier waits for blocks that must be running), at most one slot a thread."""
+        barrier waits for blocks that must be running), at most one slot a thread.
+        width: the host threads (CPU)."""
         nsc = len(self._scenes)
         widest = max(sc.capacity for sc in self._scenes.values())
         if not self.device.is_cuda:
             # one-lane blocks on the host threads, each with enough slots to pay its wait
             # at the barriers (a few us on an idle core, far less than a pool hand-off);
             # with a scene for every thread, each thread steps whole scenes: no barrier
-            if self._block_threads > 1 or nsc >= self._threads:
+            if self._block_threads > 1 or nsc >= width:
                 return 1
-            return max(1, min(self._threads, widest // MIN_SLOTS_PER_THREAD))
+            return max(1, min(width, widest // MIN_SLOTS_PER_THREAD))
         sms = self.device.sm_count
         if self._blocks_choice is not None:
             if self._blocks_choice > 1 and self._blocks_choice * nsc > sms:
@@ -810,16 +826,17 @@ class BatchedSolver:
             raise ValueError("block_threads > 1 on CPU needs wp.config.enable_cpu_blocks = True")
         return int(requested)
 
-    def _scene_steps_launch(self, parity: int):
+    def _scene_steps_launch(self, parity: int, width: int):
         """Scene blocks: the whole step (all substeps) as one recorded launch."""
         a = self._arrays
         dev = self.device
-        blocks = self._blocks_per_scene()
+        blocks = self._blocks_per_scene(width)
         threads = self._block_threads
         nsc = len(self._scenes)
         lanes = blocks * threads
-        if "scan_part" not in a:  # once a layout (both parities' launches share them)
-            a["scan_part"] = wp.zeros(nsc * lanes, dtype=wp.int32, device=dev)
+        if "scan_part" not in a:  # once a layout (all widths' and parities' launches)
+            a["scan_part"] = wp.zeros(nsc * self._blocks_per_scene(self._threads) * threads,
+                                      dtype=wp.int32, device=dev)
             # the float32 values the launch path passes, bit for bit
             alphas = [(k + 1) / self.substeps for k in range(self.substeps)]
             a["alphas"] = wp.array(np.array(alphas, np.float32), dtype=float, device=dev)
@@ -840,7 +857,7 @@ class BatchedSolver:
                                                  [blocks, b, blocks, *head, rows, 1, chunk])
                         for b in range(blocks)]
         else:
-            share = min(self._threads, nsc)
+            share = min(width, nsc)
             launches = [self._scene_steps_record(-(-(nsc - k) // share), threads,
                                                  [1, k, share, *head, rows, 1, 0])
                         for k in range(share)]
@@ -871,6 +888,24 @@ class BatchedSolver:
                 raise ValueError(f"cpu_threads must be >= 1, not {requested}")
             return int(requested)
         return max(1, min(len(os.sched_getaffinity(0)), 8))
+
+    def _host_share(self, width: int) -> int:
+        """The host threads a CPU step at `width` actually runs on (small layouts: fewer)."""
+        if self.scene_blocks:
+            blocks = self._blocks_per_scene(width)
+            return blocks if blocks > 1 else min(width, len(self._scenes))
+        return max(1, min(width, self._total // MIN_SLOTS_PER_THREAD))
+
+    @property
+    def host_threads(self) -> int:
+        """The host threads the next CPU step runs on (1 on CUDA)."""
+        return self._host_share(self._step_width()) if self._scenes else 1
+
+    def _step_width(self) -> int:
+        chooser = self._chooser
+        if chooser is None or self._host_share(self._threads) == 1:
+            return self._threads  # told, or nothing to choose in this layout
+        return chooser.width()
 
     def _parallel(self, launches: list):
         """One op running the launches at once, one per host thread."""
@@ -948,17 +983,20 @@ class BatchedSolver:
             return
         self._upload_poses()
         parity = self._substeps_done % 2
-        ops = self._ops.get(parity)
-        if ops is None:
-            ops = self._ops[parity] = self._substep_ops(parity)
+        width = self._step_width()
+        ops = self._ops_for(parity, width)
         if self.use_graph:
             graph = self._graphs.get(parity)
             if graph is None:
                 graph = self._graphs[parity] = self._capture(parity, ops)
             wp.capture_launch(graph)
         else:
+            # a CPU launch returns when its work is done: this is the step's time
+            t0 = time.perf_counter()
             for op in ops:
                 op()
+            if self._chooser is not None and self._host_share(self._threads) > 1:
+                self._chooser.record(width, time.perf_counter() - t0)
         self._substeps_done += self.substeps
         span = self.dt * self.substeps
         moved = False

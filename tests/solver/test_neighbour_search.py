@@ -47,8 +47,7 @@ def _substep_by_ops(solver: BatchedSolver, inspect) -> None:
     pass, when x and rho are what that pass used."""
     solver._upload_poses()
     parity = solver._substeps_done % 2
-    ops = solver._ops.get(parity) or solver._substep_ops(parity)
-    solver._ops[parity] = ops
+    ops = solver._ops_for(parity, solver._step_width())
     keys, sort, density, forces, finish = ops
     keys()
     inspect.before_sort(solver)

@@ -181,7 +181,7 @@ def test_a_block_that_never_arrives_stalls_its_scene_not_the_solver() -> None:
     solver = BatchedSolver(dt=4e-5, substeps=2, device="cpu", scene_blocks=True, cpu_threads=2)
     solver.barrier_timeout_s = 0.05  # read when the layout is built
     sid = solver.add_scene(spec)
-    assert solver._blocks_per_scene() == 2
+    assert solver._blocks_per_scene(2) == 2
     solver._parallel = lambda launches: launches[0]  # the partner thread never starts
     done = threading.Event()
 
@@ -202,7 +202,7 @@ def test_a_block_that_never_arrives_stalls_its_scene_not_the_solver() -> None:
     solver.remove_scene(other)
     del solver._parallel  # both threads run again
     again = solver.add_scene(spec)
-    assert solver._blocks_per_scene() == 2
+    assert solver._blocks_per_scene(2) == 2
     for k in range(4):
         solver.set_tool_pose(again, paper_tool_path(geo, k), (0.0, 0.0, 0.0, 1.0))
         solver.step()

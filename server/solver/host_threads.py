@@ -20,32 +20,38 @@ class HostThreadChooser:
     A trial runs the two widths in turns of `turn_steps` steps (a change of load hits both
     alike), `turns` turns each; a turn's first step is not counted (after a step on one
     thread the second core may be asleep: waking it is the switch's cost, not the width's).
-    The faster by median wins and steps alone for `run_steps` steps, then the next trial;
-    sooner if the median of its last `turn_steps` steps grows past `slower` times the
-    trial's (the load changed). Within `margin` one thread wins: it leaves a core to the
-    host's other work.
+    The faster by median wins and steps alone for a run, then the next trial. A run is
+    `first_run_steps` long after a trial that changed the winner (a wrong pick, e.g. in
+    a scene's start transient, is soon put right) and twice the last, up to
+    `max_run_steps`, after one that kept it (a trial costs little once the choice holds).
+    A run ends early when the median of its last 2 * `turn_steps` steps grows past
+    `slower` times the trial's (the load changed). Within `margin` one thread wins: it
+    leaves a core to the host's other work.
     """
 
-    def __init__(self, wide: int, turn_steps: int = 4, turns: int = 3, run_steps: int = 240,
-                 margin: float = 0.05, slower: float = 1.25) -> None:
-        if (wide < 2 or turn_steps < 2 or turns < 1 or run_steps < 0 or margin < 0.0
-                or slower <= 1.0):
-            raise ValueError("wide >= 2, turn_steps >= 2, turns >= 1, run_steps >= 0, "
-                             "margin >= 0 and slower > 1")
+    def __init__(self, wide: int, turn_steps: int = 4, turns: int = 3,
+                 first_run_steps: int = 16, max_run_steps: int = 512, margin: float = 0.05,
+                 slower: float = 1.5) -> None:
+        if (wide < 2 or turn_steps < 2 or turns < 1 or first_run_steps < 1
+                or max_run_steps < first_run_steps or margin < 0.0 or slower <= 1.0):
+            raise ValueError("wide >= 2, turn_steps >= 2, turns >= 1, 1 <= first_run_steps "
+                             "<= max_run_steps, margin >= 0 and slower > 1")
         self.widths = (wide, 1)
         self.turn_steps = turn_steps
-        self.run_steps = run_steps
+        self.first_run_steps = first_run_steps
+        self.max_run_steps = max_run_steps
         self.margin = margin
         self.slower = slower
         # the trial's widths step by step
         self._trial = [w for _ in range(turns) for w in self.widths for _ in range(turn_steps)]
-        self.chosen = wide  # before the first trial ends
         self.trials = 0  # trials completed
         self.steps = {w: 0 for w in self.widths}  # steps recorded at each width
         self.restart()
 
     def restart(self) -> None:
         """A new layout (scenes added or removed): its steps cost differently, try anew."""
+        self.chosen = self.widths[0]  # until a trial ends
+        self.run_length = 0  # of the current run (0: none yet)
         self._at = 0  # the next step's place in the trial
         self._samples: dict[int, list[float]] = {w: [] for w in self.widths}
         self._run_left = 0  # steps at `chosen` before the next trial
@@ -63,7 +69,7 @@ class HostThreadChooser:
             self._run_left -= 1
             recent = self._recent
             recent.append(seconds)
-            if len(recent) == self.turn_steps:
+            if len(recent) == 2 * self.turn_steps:
                 if statistics.median(recent) > self.slower * self._expected:
                     self._run_left = 0  # the load changed: try both again now
                 recent.clear()
@@ -75,10 +81,14 @@ class HostThreadChooser:
         if self._at < len(trial):
             return
         wide, narrow = (statistics.median(self._samples[w]) for w in self.widths)
-        self.chosen = self.widths[0] if wide < narrow * (1.0 - self.margin) else 1
-        self._expected = wide if self.chosen != 1 else narrow
+        winner = self.widths[0] if wide < narrow * (1.0 - self.margin) else 1
+        kept = self.run_length > 0 and winner == self.chosen
+        self.run_length = (min(2 * self.run_length, self.max_run_steps) if kept
+                           else self.first_run_steps)
+        self.chosen = winner
+        self._expected = wide if winner != 1 else narrow
         self._recent = []
         self.trials += 1
         self._at = 0
         self._samples = {w: [] for w in self.widths}
-        self._run_left = self.run_steps
+        self._run_left = self.run_length

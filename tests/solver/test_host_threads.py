@@ -30,7 +30,7 @@ def _feed(chooser: HostThreadChooser, cost: dict[int, float], steps: int) -> lis
 
 
 def test_a_trial_runs_both_widths_in_turns_then_the_faster_alone() -> None:
-    chooser = HostThreadChooser(2, turn_steps=3, turns=2, run_steps=5)
+    chooser = HostThreadChooser(2, turn_steps=3, turns=2, first_run_steps=5)
     used = _feed(chooser, {2: 1.0e-3, 1: 1.6e-3}, 12 + 5)
     assert used[:12] == [2, 2, 2, 1, 1, 1] * 2
     assert used[12:] == [2] * 5 and chooser.chosen == 2 and chooser.trials == 1
@@ -41,9 +41,20 @@ def test_a_trial_runs_both_widths_in_turns_then_the_faster_alone() -> None:
     assert chooser.steps == {2: 17, 1: 17}
 
 
+def test_runs_double_while_the_winner_holds_and_shrink_when_it_changes() -> None:
+    chooser = HostThreadChooser(2, turn_steps=2, turns=1, first_run_steps=3, max_run_steps=10)
+    runs = []
+    for cost in [{2: 1e-3, 1: 2e-3}] * 4 + [{2: 3e-3, 1: 2e-3}]:
+        used = _feed(chooser, cost, 4)  # a trial
+        assert used == [2, 2, 1, 1]
+        runs.append((chooser.chosen, chooser.run_length))
+        assert _feed(chooser, cost, chooser.run_length) == [chooser.chosen] * chooser.run_length
+    assert runs == [(2, 3), (2, 6), (2, 10), (2, 10), (1, 3)]
+
+
 def test_within_the_margin_one_thread_wins() -> None:
     # it leaves a core to the hub and the haptic loop at (almost) no cost
-    chooser = HostThreadChooser(4, turn_steps=2, turns=2, run_steps=3, margin=0.05)
+    chooser = HostThreadChooser(4, turn_steps=2, turns=2, first_run_steps=3, margin=0.05)
     _feed(chooser, {4: 0.97e-3, 1: 1.0e-3}, 8)
     assert chooser.chosen == 1
     _feed(chooser, {4: 0.9e-3, 1: 1.0e-3}, 3 + 8)
@@ -53,7 +64,7 @@ def test_within_the_margin_one_thread_wins() -> None:
 def test_a_turns_first_step_is_not_counted() -> None:
     # after a step on one thread the second core may sleep: waking it is the switch's cost.
     # Counted, the first steps (10 ms) would put the wide median at 5.5 ms, over 1.2 ms.
-    chooser = HostThreadChooser(2, turn_steps=2, turns=3, run_steps=4)
+    chooser = HostThreadChooser(2, turn_steps=2, turns=3)
     for k in range(12):
         w = chooser.width()
         first = k % 2 == 0
@@ -62,26 +73,29 @@ def test_a_turns_first_step_is_not_counted() -> None:
 
 
 def test_a_run_that_gets_slower_tries_both_again_at_once() -> None:
-    chooser = HostThreadChooser(2, turn_steps=2, turns=1, run_steps=100, slower=1.25)
+    chooser = HostThreadChooser(2, turn_steps=2, turns=1, first_run_steps=100, slower=1.5)
     _feed(chooser, {2: 1e-3, 1: 2e-3}, 4)
     assert chooser.chosen == 2
-    assert _feed(chooser, {2: 1.2e-3, 1: 2e-3}, 10) == [2] * 10  # within 1.25x: runs on
-    # the wide steps now take 3 ms: after two such steps, a trial (one thread wins it)
-    used = _feed(chooser, {2: 3e-3, 1: 2e-3}, 2 + 4 + 3)
-    assert used == [2, 2] + [2, 2, 1, 1] + [1, 1, 1]
+    assert _feed(chooser, {2: 1.4e-3, 1: 2e-3}, 12) == [2] * 12  # within 1.5x: runs on
+    # the wide steps now take 3 ms: after four such steps, a trial (one thread wins it)
+    used = _feed(chooser, {2: 3e-3, 1: 2e-3}, 4 + 4 + 3)
+    assert used == [2] * 4 + [2, 2, 1, 1] + [1, 1, 1]
     assert chooser.chosen == 1 and chooser.trials == 2
 
 
 def test_a_new_layout_starts_a_new_trial() -> None:
-    chooser = HostThreadChooser(2, turn_steps=2, turns=1, run_steps=50)
-    _feed(chooser, {2: 1e-3, 1: 3e-3}, 4 + 10)
-    chooser.restart()
-    assert _feed(chooser, {2: 3e-3, 1: 1e-3}, 4) == [2, 2, 1, 1]
+    chooser = HostThreadChooser(2, turn_steps=2, turns=1, first_run_steps=50)
+    _feed(chooser, {2: 3e-3, 1: 1e-3}, 4 + 10)
     assert chooser.chosen == 1
+    chooser.restart()
+    assert chooser.width() == 2 and chooser.run_length == 0
+    assert _feed(chooser, {2: 1e-3, 1: 3e-3}, 4) == [2, 2, 1, 1]
+    assert chooser.chosen == 2 and chooser.run_length == 50
 
 
 @pytest.mark.parametrize("bad", [dict(wide=1), dict(wide=2, turn_steps=1),
-                                 dict(wide=2, turns=0), dict(wide=2, run_steps=-1),
+                                 dict(wide=2, turns=0), dict(wide=2, first_run_steps=0),
+                                 dict(wide=2, first_run_steps=8, max_run_steps=4),
                                  dict(wide=2, margin=-0.1), dict(wide=2, slower=1.0)])
 def test_a_chooser_refuses_settings_it_cannot_work_with(bad: dict) -> None:
     with pytest.raises(ValueError, match="wide >= 2"):
@@ -121,7 +135,8 @@ def test_switching_host_threads_mid_run_keeps_the_bits(scene_blocks: bool) -> No
     # short trials and runs: the width changes every few steps (both bond parities at
     # both widths), and each step equals the one-thread run's bit for bit
     one, _ = _run(scene_blocks, 16, cpu_threads=1)
-    chooser = HostThreadChooser(2, turn_steps=2, turns=1, run_steps=1)
+    chooser = HostThreadChooser(2, turn_steps=2, turns=1, first_run_steps=1,
+                                max_run_steps=1)
     switching, solver = _run(scene_blocks, 16, chooser=chooser)
     assert solver._host_share(2) == 2  # the layout does use two threads when asked
     assert chooser.steps[1] >= 6 and chooser.steps[2] >= 6

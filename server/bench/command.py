@@ -41,6 +41,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--warmup-steps", type=whole_number(0), default=400,
                         help="SPH steps before timing (default: one revolution of the tool "
                              "path, past the splash of the tool's first placement)")
+    parser.add_argument("--settle-s", type=number(0.0, 600.0, what="seconds"), default=30.0,
+                        help="CPU: after the warm-up, step up to this long more until the "
+                             "solver's choice of host threads holds (its runs at their "
+                             "longest): the steady state of a session")
     parser.add_argument("--repeats", type=whole_number(1), default=15,
                         help="timed samples per case")
     parser.add_argument("--min-time", type=number(0.0, 60.0, lowest_open=True, what="seconds"),
@@ -82,6 +86,18 @@ def _blocks_per_scene(solver) -> int | None:
         return solver._blocks_per_scene(solver._threads)
     except TypeError:  # an older solver copy (gpu_session.sh benches them with this bench)
         return solver._blocks_per_scene()
+
+
+def _settle_host_threads(solver, call, limit_s: float) -> bool | None:
+    """Steps until the CPU solver's host-thread choice runs its longest runs (trials then
+    come seldom, as in a long session), for at most limit_s; whether it got there."""
+    chooser = getattr(solver, "_chooser", None)
+    if chooser is None or solver._host_share(solver._threads) == 1:
+        return None
+    end = time.perf_counter() + limit_s
+    while chooser.run_length < chooser.max_run_steps and time.perf_counter() < end:
+        call()
+    return chooser.run_length >= chooser.max_run_steps
 
 
 def _median_rates(calls, device, sph_steps_per_call: int, repeats: int, min_time: float
@@ -192,6 +208,7 @@ def run(args: argparse.Namespace) -> int:
         # haptic session sees. Warp's example gets the same number of steps.
         for _ in range(warm_calls):
             call()
+        settled = _settle_host_threads(case.solver, call, args.settle_s)
         calls = [call]
         if case.scenes == 1 and not args.no_reference:
             _log(f"[bench] {name}: with Warp's example at N={case.particles} ...")
@@ -219,8 +236,10 @@ def run(args: argparse.Namespace) -> int:
             "blocks_per_scene": _blocks_per_scene(case.solver),
             "neighbour_skin": getattr(case.solver, "neighbour_skin", None),
             "host_threads": getattr(case.solver, "_threads", 1),
-            # timed steps by the host threads they ran on (the solver's own choice)
+            # timed steps by the host threads they ran on (the solver's own choice), and
+            # whether that choice had settled before timing (None: no choice to make)
             "steps_at_host_threads": at_widths,
+            "host_threads_settled": settled,
         })
         _log(f"[bench] {name}: {rate:.1f} steps/s per scene"
              + ("" if ref is None else f", example {ref:.1f}, ratio {rate / ref:.2f}"))
@@ -234,6 +253,7 @@ def run(args: argparse.Namespace) -> int:
         "host": _host(),
         "substeps_per_call": args.substeps,
         "warmup_steps": warm_calls * args.substeps,
+        "settle_s": args.settle_s,  # CPU: the most time spent settling the host threads
         "cases": rows,
     }
     stamp = _dt.datetime.now(_dt.UTC).strftime("%Y%m%dT%H%M%SZ")

@@ -29,8 +29,8 @@ class HostThreadChooser:
     leaves a core to the host's other work.
     """
 
-    def __init__(self, wide: int, turn_steps: int = 4, turns: int = 3,
-                 first_run_steps: int = 16, max_run_steps: int = 512, margin: float = 0.05,
+    def __init__(self, wide: int, turn_steps: int = 4, turns: int = 2,
+                 first_run_steps: int = 16, max_run_steps: int = 256, margin: float = 0.05,
                  slower: float = 1.5) -> None:
         if (wide < 2 or turn_steps < 2 or turns < 1 or first_run_steps < 1
                 or max_run_steps < first_run_steps or margin < 0.0 or slower <= 1.0):

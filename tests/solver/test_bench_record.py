@@ -20,7 +20,7 @@ def bench_run(tmp_path_factory):
         [sys.executable, "-m", "fillsim.cli", "bench", "--device",
          os.environ.get("FILLSIM_SOLVER_DEVICE", "cpu"),
          "--cases", "paper,batch8", "--warmup-steps", "20", "--repeats", "3",
-         "--min-time", "0.01", "--out", str(out)],
+         "--min-time", "0.01", "--settle-s", "0", "--out", str(out)],
         capture_output=True, text=True, timeout=900, env=env)
     assert proc.returncode == 0, (proc.stdout + proc.stderr)[-3000:]
     records = list(out.glob("bench-*.json"))
@@ -54,3 +54,18 @@ def test_each_single_scene_case_has_warp_s_example_and_the_ratio(bench_run):
     row = next(ln.split() for ln in stdout.splitlines() if ln.startswith("paper "))
     assert int(row[1]) == paper["particles"] and float(row[5]) == round(paper["ratio"], 2)
     assert "record: " in stdout
+
+
+def test_a_cpu_record_says_which_host_threads_the_timed_steps_ran_on(bench_run):
+    # the CPU solver picks one host thread or all by timing both: a ratio is only read
+    # right with the widths its timed steps used
+    _, record = bench_run
+    assert record["settle_s"] == 0.0
+    for row in record["cases"]:
+        at = row["steps_at_host_threads"]
+        if record["device"] != "CPU" or row["host_threads"] == 1:
+            assert at is None and row["host_threads_settled"] is None
+            continue
+        assert set(at) == {str(row["host_threads"]), "1"}
+        assert sum(at.values()) >= 3  # at least a call a timed sample
+        assert row["host_threads_settled"] is False  # no time was given to settle

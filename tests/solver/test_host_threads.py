@@ -151,7 +151,7 @@ def test_a_slow_partner_thread_makes_the_solver_step_on_one() -> None:
     # a paper step takes a few ms on one thread, so the trial finds one thread faster and
     # the solver runs on it; told to use two, it would keep waiting
     _, solver = _run(True, 30, late_partner_s=0.02)
-    assert solver._chooser.trials == 1  # 24 steps: 3 turns of 4 at each width
+    assert solver._chooser.trials == 1  # 16 steps: 2 turns of 4 at each width
     assert solver._chooser.chosen == 1 and solver.host_threads == 1
     _, fixed = _run(True, 2, cpu_threads=2)
     assert fixed._chooser is None and fixed.host_threads == 2

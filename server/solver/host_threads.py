@@ -25,8 +25,10 @@ class HostThreadChooser:
     a scene's start transient, is soon put right) and twice the last, up to
     `max_run_steps`, after one that kept it (a trial costs little once the choice holds).
     A run ends early when the median of its last 2 * `turn_steps` steps grows past
-    `slower` times the trial's (the load changed). Within `margin` one thread wins: it
-    leaves a core to the host's other work.
+    `slower` times the trial's, or past the loser's in the trial (the load changed: on a
+    shared VM two threads swing 0.5-1.8x one thread's rate from minute to minute, one
+    thread far less). Within `margin` one thread wins: it leaves a core to the host's
+    other work.
     """
 
     def __init__(self, wide: int, turn_steps: int = 4, turns: int = 2,
@@ -56,6 +58,7 @@ class HostThreadChooser:
         self._samples: dict[int, list[float]] = {w: [] for w in self.widths}
         self._run_left = 0  # steps at `chosen` before the next trial
         self._expected = 0.0  # the trial's median step time at `chosen`, s
+        self._loser = 0.0  # and at the other width, s
         self._recent: list[float] = []  # the run's last step times, s
 
     def width(self) -> int:
@@ -70,7 +73,7 @@ class HostThreadChooser:
             recent = self._recent
             recent.append(seconds)
             if len(recent) == 2 * self.turn_steps:
-                if statistics.median(recent) > self.slower * self._expected:
+                if statistics.median(recent) > min(self.slower * self._expected, self._loser):
                     self._run_left = 0  # the load changed: try both again now
                 recent.clear()
             return
@@ -86,7 +89,7 @@ class HostThreadChooser:
         self.run_length = (min(2 * self.run_length, self.max_run_steps) if kept
                            else self.first_run_steps)
         self.chosen = winner
-        self._expected = wide if winner != 1 else narrow
+        self._expected, self._loser = (wide, narrow) if winner != 1 else (narrow, wide)
         self._recent = []
         self.trials += 1
         self._at = 0

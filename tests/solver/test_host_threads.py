@@ -83,6 +83,17 @@ def test_a_run_that_gets_slower_tries_both_again_at_once() -> None:
     assert chooser.chosen == 1 and chooser.trials == 2
 
 
+def test_a_run_slower_than_the_trials_loser_tries_both_again() -> None:
+    # two threads won at 1.0 ms against one thread's 1.3 ms; at 1.4 ms (under 1.5x their
+    # own trial) they are slower than one thread was: worth another trial
+    chooser = HostThreadChooser(2, turn_steps=2, turns=1, first_run_steps=100, slower=1.5)
+    _feed(chooser, {2: 1.0e-3, 1: 1.3e-3}, 4)
+    assert chooser.chosen == 2
+    assert _feed(chooser, {2: 1.2e-3, 1: 1.3e-3}, 8) == [2] * 8
+    assert _feed(chooser, {2: 1.4e-3, 1: 1.3e-3}, 4 + 4) == [2] * 4 + [2, 2, 1, 1]
+    assert chooser.chosen == 1 and chooser.trials == 2
+
+
 def test_a_new_layout_starts_a_new_trial() -> None:
     chooser = HostThreadChooser(2, turn_steps=2, turns=1, first_run_steps=50)
     _feed(chooser, {2: 3e-3, 1: 1e-3}, 4 + 10)

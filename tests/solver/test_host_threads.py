@@ -7,13 +7,12 @@ step, never its results: each particle's sums stay in one thread at any width.
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 from fillsim.server.solver import BatchedSolver
 from fillsim.server.solver.builders import paper_scene, paper_tool_path
 from fillsim.server.solver.host_threads import HostThreadChooser
+from solver_testkit import hold_back_partner_threads
 
 FIELDS = ("positions", "velocities", "kinds", "bonded", "touching_wall", "tool_force",
           "tool_torque", "bond_overflows")
@@ -124,14 +123,7 @@ def _run(scene_blocks: bool, steps: int, cpu_threads: int | None = None,
     if chooser is not None:
         solver._chooser = chooser
     if late_partner_s > 0.0:
-        parallel = solver._parallel
-
-        def late(launches: list):
-            return parallel([launches[0]] + [
-                lambda launch=launch: (time.sleep(late_partner_s), launch())
-                for launch in launches[1:]])
-
-        solver._parallel = late
+        hold_back_partner_threads(solver, late_partner_s)
     sid = solver.add_scene(spec)
     states = []
     for k in range(steps):

@@ -12,13 +12,13 @@ contract other products), so there the runs agree to rounding.
 from __future__ import annotations
 
 import threading
-import time
 
 import numpy as np
 import pytest
 import warp as wp
 from fillsim.server.solver import BatchedSolver, Kind, SolverBlowup, batched
 from fillsim.server.solver.builders import paper_scene, paper_tool_path
+from solver_testkit import hold_back_partner_threads
 
 STEPS = 24
 FIELDS = ("positions", "velocities", "kinds", "bonded", "touching_wall", "tool_force",
@@ -36,14 +36,7 @@ def _run(device: str, scene_blocks: bool, steps: int = STEPS, block_threads: int
                            scene_blocks=scene_blocks, block_threads=block_threads,
                            cpu_threads=cpu_threads)
     if late_thread_s > 0.0:
-        parallel = solver._parallel
-
-        def late(launches: list):
-            return parallel([launches[0]] + [
-                lambda launch=launch: (time.sleep(late_thread_s), launch())
-                for launch in launches[1:]])
-
-        solver._parallel = late
+        hold_back_partner_threads(solver, late_thread_s)
     sids = [solver.add_scene(spec) for _ in range(3)]
     runs: dict[int, list] = {sid: [] for sid in sids}
     for k in range(steps):

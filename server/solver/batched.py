@@ -899,7 +899,9 @@ class BatchedSolver:
     @property
     def host_threads(self) -> int:
         """The host threads the next CPU step runs on (1 on CUDA)."""
-        return self._host_share(self._step_width()) if self._scenes else 1
+        if self.device.is_cuda or not self._scenes:
+            return 1
+        return self._host_share(self._step_width())
 
     def _step_width(self) -> int:
         chooser = self._chooser

@@ -91,9 +91,9 @@ def _blocks_per_scene(solver) -> int | None:
 def _settle_host_threads(solver, call, limit_s: float) -> bool | None:
     """Steps until the CPU solver's host-thread choice runs its longest runs (trials then
     come seldom, as in a long session), for at most limit_s; whether it got there."""
-    chooser = getattr(solver, "_chooser", None)
-    if chooser is None or solver._host_share(solver._threads) == 1:
+    if not getattr(solver, "_choosing", False):
         return None
+    chooser = solver._chooser
     end = time.perf_counter() + limit_s
     while chooser.run_length < chooser.max_run_steps and time.perf_counter() < end:
         call()

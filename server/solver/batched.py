@@ -390,6 +390,10 @@ class BatchedSolver:
         )
         self._graphs.clear()
         self._ops: dict[tuple[int, int], list] = {}  # launches per (bond parity, width)
+        # whether this layout's steps time one host thread against all (once a layout, not
+        # a step: small layouts run on one thread at any width)
+        self._choosing = (self._chooser is not None and bool(self._scenes)
+                          and self._host_share(self._threads) > 1)
         if self._chooser is not None:
             self._chooser.restart()
         self._sort_view = a["sort_now"].numpy() if not dev.is_cuda else None
@@ -904,10 +908,8 @@ class BatchedSolver:
         return self._host_share(self._step_width())
 
     def _step_width(self) -> int:
-        chooser = self._chooser
-        if chooser is None or self._host_share(self._threads) == 1:
-            return self._threads  # told, or nothing to choose in this layout
-        return chooser.width()
+        # told how many, or nothing to choose in this layout: all
+        return self._chooser.width() if self._choosing else self._threads
 
     def _parallel(self, launches: list):
         """One op running the launches at once, one per host thread."""
@@ -997,7 +999,7 @@ class BatchedSolver:
             t0 = time.perf_counter()
             for op in ops:
                 op()
-            if self._chooser is not None and self._host_share(self._threads) > 1:
+            if self._choosing:
                 self._chooser.record(width, time.perf_counter() - t0)
         self._substeps_done += self.substeps
         span = self.dt * self.substeps

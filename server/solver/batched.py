@@ -22,6 +22,7 @@ import numpy as np
 import warp as wp
 
 from . import kernels as K
+from . import prefix_sum as P
 from . import scene_blocks as B
 from .constants import NEIGHBOUR_SKIN, KernelConstants
 from .host_threads import HostThreadChooser
@@ -272,6 +273,9 @@ class BatchedSolver:
         # first[c]: sorted position of cell c's first particle = exclusive scan of counts
         new["counts"] = wp.zeros(cell_offset + 2, dtype=wp.int32, device=dev)
         new["first"] = wp.zeros(cell_offset + 2, dtype=wp.int32, device=dev)
+        # CUDA: a scan that allocates nothing as it runs (it sits in a conditional graph
+        # node's body); the CPU keeps Warp's host scan
+        self._cell_scan = P.ExclusiveScan(cell_offset + 2, dev) if dev.is_cuda else None
         new["near_fast"] = wp.zeros(cell_offset + 2, dtype=wp.int32, device=dev)
         nsc = max(len(order), 1)
         # per-scene values that outlive a relayout go through the host (a few bytes each)
@@ -745,7 +749,10 @@ class BatchedSolver:
         def sort_body() -> None:
             sort_keys()
             wp.utils.radix_sort_pairs(a["keys"], a["order"], T, 0, self._key_bits)
-            wp.utils.array_scan(a["counts"], a["first"], inclusive=False)
+            if self._cell_scan is not None:
+                self._cell_scan(a["counts"], a["first"])
+            else:
+                wp.utils.array_scan(a["counts"], a["first"], inclusive=False)
 
         def sort_grid() -> None:
             # the grid sort only when some scene rebuilds (sort_now, set by grid_keys): on
@@ -958,8 +965,7 @@ class BatchedSolver:
             scratch_k = wp.zeros(2 * T, dtype=wp.int32, device=dev)
             scratch_v = wp.zeros(2 * T, dtype=wp.int32, device=dev)
             wp.utils.radix_sort_pairs(scratch_k, scratch_v, T, 0, self._key_bits)
-            scratch_c = wp.zeros_like(self._arrays["counts"])
-            wp.utils.array_scan(scratch_c, wp.zeros_like(scratch_c), inclusive=False)
+            wp.load_module(P, device=dev)
         wp.synchronize_device(dev)
         try:
             with wp.ScopedCapture(device=dev) as cap:

@@ -14,6 +14,8 @@
 #   (tests/benchmarks/experiments/block_step_probe.py); a load run of
 #   CLIENTS clients that ends inside the call (what is left, up to 300 s of clients).
 # The full 32 x 600 s load run needs two calls of its own: gpu_load.sh start, then wait.
+# Only 8 files come back from a call: everything under $OUT ends in session.tgz, with the
+# main bench record beside it.
 # carry: [".gpu/warp.part01", ".whl", ".basesrv"] (and ".expsrv" for an experiment)
 set -u
 mkdir -p /tmp/wpx && cat /tmp/wp/warp.part00 .gpu/warp.part01 | xz -d | tar -x -C /tmp/wpx || exit 1
@@ -26,8 +28,8 @@ room 150 && timeout 140 python3 -m fillsim.cli bench --device cuda --cases "$CAS
   --out "$OUT" 2>&1 | grep -v "^Module" | tee "$OUT/bench.log" | tail -6
 # scene blocks (whole steps in one launch, server/solver/scene_blocks.py): paper and batch32
 mkdir -p "$OUT/blocks"
-room 120 && timeout 100 python3 -m fillsim.cli bench --device cuda --cases paper,batch32 \
-  --shape blocks --repeats 9 --out "$OUT/blocks" 2>&1 | grep -v "^Module" |
+room 120 && timeout 100 python3 -m fillsim.cli bench --device cuda \
+  --cases "${BLOCK_CASES:-paper,batch8,batch32}" --shape blocks --repeats 9 --out "$OUT/blocks" 2>&1 | grep -v "^Module" |
   tee "$OUT/blocks.log" | tail -4
 # whether the grid sort became a conditional graph node (v10; else it runs every substep)
 room 100 && timeout 30 python3 -c "
@@ -36,8 +38,10 @@ from fillsim.server.solver.builders import paper_scene
 s = BatchedSolver(dt=4e-5, substeps=10, device='cuda'); s.add_scene(paper_scene()[0]); s.step()
 print('conditional sort node:', getattr(s, '_conditional_sort', 'n/a (before v10)'))
 " 2>&1 | grep -v "^Module" | tail -3 | tee "$OUT/conditional.log"
-room 70 && FILLSIM_SOLVER_DEVICE=cuda timeout 60 python3 -m pytest -q -p no:cacheprovider \
-  tests/solver 2>&1 | tee "$OUT/gpu_tests.log" | tail -2
+# the whole solver suite on the card (kernels that never ran on a GPU first), failures named
+room 200 && FILLSIM_SOLVER_DEVICE=cuda timeout "${TESTS_S:-180}" python3 -m pytest -q \
+  -p no:cacheprovider --tb=short -rfE tests/solver/test_prefix_sum.py tests/solver 2>&1 |
+  tee "$OUT/gpu_tests.log" | grep -E "^(FAILED|ERROR)|passed|failed" | tail -12
 # the one-block-per-scene shape (experiments/block_step_probe.py): whole steps in one launch
 room 120 && PYTHONPATH="/tmp/wpx:$PWD" timeout 100 sh -c 'python3 \
   tests/benchmarks/experiments/block_step_probe.py --device cuda --check &&
@@ -85,3 +89,8 @@ elif [ "$secs" -ge 60 ]; then
     | tail -30
   cp /tmp/loadrun/out/*.json "$OUT/" 2>/dev/null
 fi
+# what comes back is at most 8 files: everything in one archive, the main record beside it
+cp "$OUT"/bench-cuda-*.json /tmp/ 2>/dev/null
+(cd "$OUT" && tar -czf /tmp/session.tgz . && find . -mindepth 1 -delete &&
+  mv /tmp/session.tgz . && cp /tmp/bench-cuda-*.json . 2>/dev/null)
+ls -la "$OUT"

@@ -8,6 +8,7 @@ scenes share the launches, nor on a neighbour scene being removed.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from fillsim.server.solver import BatchedSolver, Kind
 from fillsim.server.solver.builders import (
     lattice,
@@ -84,7 +85,7 @@ def test_host_threads_share_the_passes_bit_for_bit(device: str) -> None:
     # On CPU the density and force passes are split over host threads (interleaved slots);
     # each particle's sums stay in one thread, so the result is the same for any count.
     if device != "cpu":
-        return  # CUDA runs one launch per pass
+        pytest.skip("host threads share CPU passes only: CUDA runs one launch per pass")
     snaps = []
     for threads in (1, 2, 3):
         spec, geo = paper_scene()

@@ -112,6 +112,13 @@ def test_a_chooser_refuses_settings_it_cannot_work_with(bad: dict) -> None:
         HostThreadChooser(**bad)
 
 
+def _cpu_only(device: str) -> None:
+    # host threads are a CPU solver's: a GPU run of the suite skips these (its CPU device
+    # may not even compile kernels there)
+    if device != "cpu":
+        pytest.skip("host threads are chosen on Warp's CPU device only")
+
+
 def _run(scene_blocks: bool, steps: int, cpu_threads: int | None = None,
          chooser: HostThreadChooser | None = None, late_partner_s: float = 0.0):
     """A paper scene stirred by the tool; the states after each step. late_partner_s:
@@ -134,7 +141,8 @@ def _run(scene_blocks: bool, steps: int, cpu_threads: int | None = None,
 
 
 @pytest.mark.parametrize("scene_blocks", [True, False], ids=["scene-blocks", "launches"])
-def test_switching_host_threads_mid_run_keeps_the_bits(scene_blocks: bool) -> None:
+def test_switching_host_threads_mid_run_keeps_the_bits(scene_blocks: bool, device: str) -> None:
+    _cpu_only(device)
     # short trials and runs: the width changes every few steps (both bond parities at
     # both widths), and each step equals the one-thread run's bit for bit
     one, _ = _run(scene_blocks, 16, cpu_threads=1)
@@ -149,7 +157,8 @@ def test_switching_host_threads_mid_run_keeps_the_bits(scene_blocks: bool) -> No
             assert np.array_equal(getattr(a, name), getattr(b, name)), (k, name)
 
 
-def test_a_slow_partner_thread_makes_the_solver_step_on_one() -> None:
+def test_a_slow_partner_thread_makes_the_solver_step_on_one(device: str) -> None:
+    _cpu_only(device)
     # the second host thread starts every step 20 ms late (a core busy with other work):
     # a paper step takes a few ms on one thread, so the trial finds one thread faster and
     # the solver runs on it; told to use two, it would keep waiting

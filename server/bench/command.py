@@ -61,6 +61,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--blocks-per-scene", type=whole_number(1), default=None,
                         help="with --shape blocks on CUDA: thread blocks a scene (default: "
                              "SMs / scenes, at most one slot a thread)")
+    parser.add_argument("--block-threads", type=whole_number(1), default=None,
+                        help="with --shape blocks on CUDA: threads a block (default 256; "
+                             "at most 1024, as the kernel's registers allow)")
     parser.add_argument("--skin", type=_skin_fraction, default=None,
                         help="neighbour-list skin, a fraction of the search radius in (0, 1] "
                              "(default: the solver's, 0.1)")
@@ -165,9 +168,11 @@ def run(args: argparse.Namespace) -> int:
             return 2
     wp.init()
     device = wp.get_device(args.device)
-    if args.blocks_per_scene is not None and not (args.shape == "blocks" and device.is_cuda):
-        _log("fillsim bench: --blocks-per-scene needs --shape blocks on a CUDA device")
-        return 2
+    for given, flag in ((args.blocks_per_scene, "--blocks-per-scene"),
+                        (args.block_threads, "--block-threads")):
+        if given is not None and not (args.shape == "blocks" and device.is_cuda):
+            _log(f"fillsim bench: {flag} needs --shape blocks on a CUDA device")
+            return 2
     names = [c.strip() for c in args.cases.split(",") if c.strip()]
     unknown = [c for c in names if c not in CASES]
     if unknown or not names:
@@ -194,7 +199,8 @@ def run(args: argparse.Namespace) -> int:
             continue
         shape = SHAPES[args.shape]
         case = build_case(name, device.alias, args.substeps, tiled=tiled, skin=args.skin,
-                          scene_blocks=shape, blocks_per_scene=args.blocks_per_scene)
+                          scene_blocks=shape, blocks_per_scene=args.blocks_per_scene,
+                          block_threads=args.block_threads)
         step = [0]
 
         def call(case=case, step=step) -> None:
@@ -234,6 +240,8 @@ def run(args: argparse.Namespace) -> int:
             "tiled": case.solver._tiled(),
             "shape": "blocks" if getattr(case.solver, "scene_blocks", False) else "launches",
             "blocks_per_scene": _blocks_per_scene(case.solver),
+            "block_threads": (getattr(case.solver, "_block_threads", None)
+                              if getattr(case.solver, "scene_blocks", False) else None),
             "neighbour_skin": getattr(case.solver, "neighbour_skin", None),
             "host_threads": getattr(case.solver, "_threads", 1),
             # timed steps by the host threads they ran on (the solver's own choice), and

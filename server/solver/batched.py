@@ -87,9 +87,22 @@ EPOCH_GRID_MAX_SLOTS = 8192
 # CPU: a pass is split over host threads only when each gets at least this many slots; a
 # hand-off to a sleeping thread costs ~0.1-0.25 ms on the 2-core VM, more than a small
 # scene's whole pass.
+# CUDA steps this many scenes or more as scene blocks (H200, 2026-12-21, paper scenes:
+# 32 as blocks 1.24x the launch path, 8 0.98x, 1 0.46x)
+CUDA_SCENE_BLOCKS_MIN_SCENES = 16
 MIN_SLOTS_PER_THREAD = 1024
 # Scene blocks on host threads: slots a thread claims at a time from a pass's counter
 BLOCK_CHUNK_SLOTS = 64
+
+
+def default_scene_blocks(cuda: bool, tiled_choice: bool | None,
+                         capacities: list[int]) -> bool:
+    """Whether a layout of scenes of these capacities steps as scene blocks unless told:
+    all scenes small enough for them, no tiled passes asked for, and on CUDA many scenes
+    (one or a few scenes' blocks fill too few SMs)."""
+    if tiled_choice is not None or not all(c <= EPOCH_GRID_MAX_SLOTS for c in capacities):
+        return False
+    return not cuda or len(capacities) >= CUDA_SCENE_BLOCKS_MIN_SCENES
 
 
 @dataclass
@@ -235,6 +248,8 @@ class BatchedSolver:
             new[name] = wp.zeros(n * mb, dtype=wp.int32, device=dev)
         mn = self.max_neighbours
         new["nbr"] = wp.zeros(n * mn, dtype=wp.int32, device=dev)
+        # written by every density pass before the force pass reads it: nothing to copy
+        new["nstate"] = wp.zeros(n, dtype=K.NeighbourState, device=dev)
         offset = 0
         cell_offset = 0
         for sc in order:
@@ -780,13 +795,14 @@ class BatchedSolver:
                 a["x"], a["kind"], a["mass"], a["rest_density"], a["k_pressure"], a["scene"],
                 a["params"], a["order"], a["first"], a["stale"], a["fast"], a["nfast"],
                 a["near_fast"], a["fast_bits"], mn, a["nbr"], a["nnbr"], a["x_built"],
-                a["static_rho"], a["rho"], a["volume"], a["pressure"]]))
+                a["static_rho"], a["rho"], a["volume"], a["pressure"], a["v"], a["viscosity"],
+                a["k_adhesion"], a["nstate"]]))
             ops.append(rec_pass(K.forces, K.forces_tiled, rows=(self._threads,), inputs=[
                 a["x"], a["v"], a["kind"], a["mass"], a["k_adhesion"], a["viscosity"], a["rho"],
                 a["volume"], a["pressure"], a["scene"], a["params"], a["order"], a["first"],
                 a["stale"], a["fast"], a["nfast"], a["near_fast"], a["fast_bits"], mn, a["nbr"],
                 a["nnbr"], a["list_bonds"], self.max_bonds, bp, np_, bn, nn, a["overflow"],
-                a["accel"], a["tool_f"], a["flags"]]))
+                a["accel"], a["tool_f"], a["flags"], a["nstate"]]))
             ops.append(rec(K.finish_substep, finish_threads, [
                 T, a["x"], a["v"], a["accel"], a["kind"], a["scene"], a["params"], dt, semi,
                 a["tool_start"], a["tool_slots"], a["tool_f"], a["pose_from_p"], a["pose_to_p"],
@@ -801,8 +817,8 @@ class BatchedSolver:
         choice = self._scene_blocks_choice
         if choice is not None:
             return choice
-        return (not self.device.is_cuda and self._tiled_choice is None
-                and all(sc.capacity <= EPOCH_GRID_MAX_SLOTS for sc in self._scenes.values()))
+        return default_scene_blocks(self.device.is_cuda, self._tiled_choice,
+                                    [sc.capacity for sc in self._scenes.values()])
 
     def _blocks_per_scene(self, width: int) -> int:
         """Scene blocks: blocks a scene, several only while all fit one per SM (a scene
@@ -886,7 +902,7 @@ class BatchedSolver:
             a["nbr"], a["nnbr"], a["list_bonds"], a["bonds0"], a["nb0"], a["bonds1"],
             a["nb1"], a["overflow"], a["tool_f"], a["flags"], a["tool_start"],
             a["tool_slots"], a["force_out"], a["torque_out"], a["bad"], a["arrived"],
-            a["sense"], a["stalled"], a["barrier_cfg"], a["claimed"]],
+            a["sense"], a["stalled"], a["barrier_cfg"], a["claimed"], a["nstate"]],
             device=self.device, record_cmd=True).launch
 
     def _host_threads(self, requested: int | None) -> int:

@@ -98,6 +98,19 @@ class PackedRow:
     flags: wp.int32
 
 
+@wp.struct
+class NeighbourState:
+    # What the force pass reads of a neighbour, in one place: a neighbour costs one or two
+    # cache lines (CPU) or memory sectors (GPU) instead of seven scattered loads.
+    x: wp.vec3
+    volume: float  # m / rho
+    v: wp.vec3
+    pressure: float
+    viscosity: float
+    k_adhesion: float
+    kind: wp.int32
+
+
 @wp.func
 def cell_index_1d(q: float, n: int) -> int:
     # Clamping keeps far-out (or NaN) particles in edge cells: still correct, as
@@ -546,11 +559,24 @@ def list_start(i: int, p: SceneParams, kind: wp.array[wp.int32], mass: wp.array[
 def store_density(
     i: int, r: float, mass: wp.array[float], rest_density: wp.array[float],
     k_pressure: wp.array[float], rho: wp.array[float], volume: wp.array[float],
-    pressure: wp.array[float],
+    pressure: wp.array[float], x: wp.array[wp.vec3], v: wp.array[wp.vec3],
+    kind: wp.array[wp.int32], viscosity: wp.array[float], k_adhesion: wp.array[float],
+    nstate: wp.array[NeighbourState],
 ):
     rho[i] = r
-    volume[i] = mass[i] / r  # m/rho of eqns 4, 5, 11, once per particle instead of per pair
-    pressure[i] = wp.max(k_pressure[i] * (r - rest_density[i]), 0.0)
+    vol = mass[i] / r  # m/rho of eqns 4, 5, 11, once per particle instead of per pair
+    pr = wp.max(k_pressure[i] * (r - rest_density[i]), 0.0)
+    volume[i] = vol
+    pressure[i] = pr
+    ns = NeighbourState()
+    ns.x = x[i]
+    ns.volume = vol
+    ns.v = v[i]
+    ns.pressure = pr
+    ns.viscosity = viscosity[i]
+    ns.k_adhesion = k_adhesion[i]
+    ns.kind = kind[i]
+    nstate[i] = ns
 
 
 @wp.func
@@ -578,6 +604,10 @@ def particle_density(
     rho: wp.array[float],
     volume: wp.array[float],
     pressure: wp.array[float],
+    v: wp.array[wp.vec3],
+    viscosity: wp.array[float],
+    k_adhesion: wp.array[float],
+    nstate: wp.array[NeighbourState],
 ):
     # Eqn 6 (poly6, all kinds, self included) and eqn 7 clamped to be repulsive only.
     # Verlet lists with a skin, valid for several substeps: a scene starting an epoch walks
@@ -614,7 +644,8 @@ def particle_density(
                                list_start(i, p, kind, mass, static_rho), fast, mode[1])
         if mode[2] == 1:
             acc = fast_bits_density(xi, p, x, mass, fast_bits, 0, 1, acc)
-    store_density(i, acc * p.c_poly6, mass, rest_density, k_pressure, rho, volume, pressure)
+    store_density(i, acc * p.c_poly6, mass, rest_density, k_pressure, rho, volume, pressure,
+                  x, v, kind, viscosity, k_adhesion, nstate)
 
 
 @wp.kernel
@@ -643,12 +674,17 @@ def density_pressure(
     rho: wp.array[float],
     volume: wp.array[float],
     pressure: wp.array[float],
+    v: wp.array[wp.vec3],
+    viscosity: wp.array[float],
+    k_adhesion: wp.array[float],
+    nstate: wp.array[NeighbourState],
 ):
     # CPU: `threads` launches share the sorted slots, interleaved (thread, thread + threads,
     # ...), each on its own host thread; CUDA: one launch (0, 1).
     particle_density(order[thread + threads * wp.tid()], x, kind, mass, rest_density,
         k_pressure, scene, params, order, first, stale, fast, nfast, near_fast, fast_bits,
-        max_neighbours, nbr, nnbr, x_built, static_rho, rho, volume, pressure)
+        max_neighbours, nbr, nnbr, x_built, static_rho, rho, volume, pressure, v, viscosity,
+        k_adhesion, nstate)
 
 
 
@@ -730,14 +766,7 @@ def pair_terms(
     kai: float,
     local_i: int,
     p: SceneParams,
-    x: wp.array[wp.vec3],
-    v: wp.array[wp.vec3],
-    kind: wp.array[wp.int32],
-    mass: wp.array[float],
-    k_adhesion: wp.array[float],
-    viscosity: wp.array[float],
-    volume: wp.array[float],
-    pressure: wp.array[float],
+    nstate: wp.array[NeighbourState],
     max_bonds: int,
     bonds_prev: wp.array[wp.int32],
     nbonds_prev: wp.array[wp.int32],
@@ -748,19 +777,20 @@ def pair_terms(
     f = wp.vec3(0.0)
     touch = int(0)
     on = int(0)
-    kj = kind[j]
-    d = xi - x[j]
+    nj = nstate[j]
+    kj = nj.kind
+    d = xi - nj.x
     r2 = wp.dot(d, d)
     if pair_interacts(ki, kj, r2, p) == 1:
         r = wp.sqrt(r2)
         e = d * (1.0 / r)  # unit vector from j to i
-        vol_j = volume[j]
+        vol_j = nj.volume
         # branch-free (hr = 0 past h): whether an entry lies within h is a coin toss
         hr = wp.max(p.h - r, 0.0)
         # eqn 5, repulsive along e
-        f += (0.5 * (pi + pressure[j]) * vol_j * p.c_spiky * hr * hr) * e
+        f += (0.5 * (pi + nj.pressure) * vol_j * p.c_spiky * hr * hr) * e
         # eqn 4
-        f += (0.5 * (mui + viscosity[j]) * vol_j * p.c_visc * hr) * (v[j] - vi)
+        f += (0.5 * (mui + nj.viscosity) * vol_j * p.c_visc * hr) * (nj.v - vi)
         if kj == KIND_WALL and hr > 0.0:
             touch = 1
         on = pair_bonded(i, j, ki, kj, r, local_i, p, max_bonds, bonds_prev, nbonds_prev,
@@ -769,7 +799,7 @@ def pair_terms(
             u = (r - p.adh_a) * p.inv_q
             mag = p.c_adh * adhesion_shape(u, p.zeta, p.epsilon, p.default_exponents)
             # eqns 11-12: attractive, towards j
-            f -= (0.5 * (kai + k_adhesion[j]) * vol_j * mag) * e
+            f -= (0.5 * (kai + nj.k_adhesion) * vol_j * mag) * e
     return f, touch, on
 
 
@@ -871,6 +901,7 @@ def particle_forces(
     accel: wp.array[wp.vec3],
     tool_force: wp.array[wp.vec3],
     flags: wp.array[wp.int32],
+    nstate: wp.array[NeighbourState],
 ):
     # Visits neighbours as the density pass does: a rebuilding scene its new lists (the grid
     # where a list overflowed); a fast particle the non-fast ones in the epoch grid and the
@@ -904,9 +935,8 @@ def particle_forces(
             e = nbr[nbase + k]
             j = p.slot_offset + (e & LIST_SLOT_MASK)
             if near == 0 or fast[j] == 0:
-                df, touch, on = pair_terms(i, j, ki, xi, vi, pi, mui, kai, local_i, p, x, v,
-                                           kind, mass, k_adhesion, viscosity, volume,
-                                           pressure, max_bonds, bonds_prev, nbonds_prev,
+                df, touch, on = pair_terms(i, j, ki, xi, vi, pi, mui, kai, local_i, p, nstate,
+                                           max_bonds, bonds_prev, nbonds_prev,
                                            entry_bond(e, cached))
                 f += df
                 touching = touching | touch
@@ -932,8 +962,7 @@ def particle_forces(
                     j = order[q]
                     if j != i and (skip == 0 or fast[j] == 0):
                         df, touch, on = pair_terms(i, j, ki, xi, vi, pi, mui, kai, local_i, p,
-                                                   x, v, kind, mass, k_adhesion, viscosity, volume,
-                                                   pressure, max_bonds, bonds_prev, nbonds_prev,
+                                                   nstate, max_bonds, bonds_prev, nbonds_prev,
                                                    -1)
                         f += df
                         touching = touching | touch
@@ -947,8 +976,7 @@ def particle_forces(
                 low = bits & (wp.uint32(0) - bits)
                 bits = bits ^ low
                 j = fast_slot(p, w, low)
-                df, touch, on = pair_terms(i, j, ki, xi, vi, pi, mui, kai, local_i, p, x, v,
-                                           kind, mass, k_adhesion, viscosity, volume, pressure,
+                df, touch, on = pair_terms(i, j, ki, xi, vi, pi, mui, kai, local_i, p, nstate,
                                            max_bonds, bonds_prev, nbonds_prev, -1)
                 f += df
                 touching = touching | touch
@@ -993,12 +1021,13 @@ def forces(
     accel: wp.array[wp.vec3],
     tool_force: wp.array[wp.vec3],
     flags: wp.array[wp.int32],
+    nstate: wp.array[NeighbourState],
 ):
     i = order[thread + threads * wp.tid()]
     particle_forces(i, x, v, kind, mass, k_adhesion, viscosity, rho, volume, pressure, scene,
         params, order, first, stale, fast, nfast, near_fast, fast_bits, max_neighbours, nbr,
         nnbr, list_bonds, max_bonds, bonds_prev, nbonds_prev, bonds_next, nbonds_next, overflow,
-        scene[i] * overflow_rows + thread, accel, tool_force, flags)
+        scene[i] * overflow_rows + thread, accel, tool_force, flags, nstate)
 
 
 
@@ -1051,6 +1080,10 @@ def density_pressure_tiled(
     rho: wp.array[float],
     volume: wp.array[float],
     pressure: wp.array[float],
+    v: wp.array[wp.vec3],
+    viscosity: wp.array[float],
+    k_adhesion: wp.array[float],
+    nstate: wp.array[NeighbourState],
 ):
     # density_pressure with a block of lanes per particle: lanes share the list entries, or
     # the rows of a grid walk; tile_sum (a fixed shuffle tree, no atomics) reduces. An epoch
@@ -1137,7 +1170,7 @@ def density_pressure_tiled(
     total = wp.tile_sum(wp.tile(acc))
     if lane == 0:
         store_density(i, total[0] * p.c_poly6, mass, rest_density, k_pressure, rho, volume,
-                      pressure)
+                      pressure, x, v, kind, viscosity, k_adhesion, nstate)
 
 
 @wp.kernel
@@ -1174,6 +1207,7 @@ def forces_tiled(
     accel: wp.array[wp.vec3],
     tool_force: wp.array[wp.vec3],
     flags: wp.array[wp.int32],
+    nstate: wp.array[NeighbourState],
 ):
     # forces with a block of lanes per particle: lanes take list entries in rounds, or the
     # rows of a grid walk; a round's active bonds are placed in visit order by an inclusive
@@ -1214,9 +1248,8 @@ def forces_tiled(
                 e = nbr[nbase + k]
                 j = p.slot_offset + (e & LIST_SLOT_MASK)
             if k < count and (near == 0 or fast[j] == 0):
-                df, touch, on_k = pair_terms(i, j, ki, xi, vi, pi, mui, kai, local_i, p, x, v,
-                                             kind, mass, k_adhesion, viscosity, volume,
-                                             pressure, max_bonds, bonds_prev, nbonds_prev,
+                df, touch, on_k = pair_terms(i, j, ki, xi, vi, pi, mui, kai, local_i, p, nstate,
+                                             max_bonds, bonds_prev, nbonds_prev,
                                              entry_bond(e, cached))
                 f += df
                 touching = touching | touch
@@ -1252,9 +1285,8 @@ def forces_tiled(
             for q in range(rng[0], rng[1]):
                 j = order[q]
                 if j != i and (skip == 0 or fast[j] == 0):
-                    df, touch, on = pair_terms(i, j, ki, xi, vi, pi, mui, kai, local_i, p, x,
-                                               v, kind, mass, k_adhesion, viscosity, volume,
-                                               pressure, max_bonds, bonds_prev, nbonds_prev, -1)
+                    df, touch, on = pair_terms(i, j, ki, xi, vi, pi, mui, kai, local_i, p, nstate,
+                                               max_bonds, bonds_prev, nbonds_prev, -1)
                     f += df
                     touching = touching | touch
                     mine += on
@@ -1295,8 +1327,7 @@ def forces_tiled(
                 low = bits & (wp.uint32(0) - bits)
                 bits = bits ^ low
                 j = fast_slot(p, w, low)
-                df, touch, on = pair_terms(i, j, ki, xi, vi, pi, mui, kai, local_i, p, x, v,
-                                           kind, mass, k_adhesion, viscosity, volume, pressure,
+                df, touch, on = pair_terms(i, j, ki, xi, vi, pi, mui, kai, local_i, p, nstate,
                                            max_bonds, bonds_prev, nbonds_prev, -1)
                 f += df
                 touching = touching | touch

@@ -307,6 +307,7 @@ def scene_substep(
     stalled: wp.array[wp.int32],
     barrier_cfg: wp.array[wp.uint64],
     claimed: wp.array[wp.int32],
+    nstate: wp.array[K.NeighbourState],
 ) -> int:
     # The launch path's substep (grid_keys, sort, density, forces, finish) for scene s;
     # keys and sort (integer atomics) on the first atomic_lanes lanes only
@@ -343,7 +344,7 @@ def scene_substep(
             K.particle_density(order[q], x, kind, mass, rest_density, k_pressure, scene,
                                params, order, first, stale, fast, nfast, near_fast,
                                fast_bits, max_neighbours, nbr, nnbr, x_built, static_rho,
-                               rho, volume, pressure)
+                               rho, volume, pressure, v, viscosity, k_adhesion, nstate)
         q0 = next_piece(claimed, 3 * s, lo, end, chunk)
     phase = scene_barrier(arrived, sense, stalled, s, blocks, phase, barrier_cfg)
     q0 = piece_start(claimed, 3 * s + 1, lo, lane, chunk)
@@ -353,7 +354,7 @@ def scene_substep(
                               pressure, scene, params, order, first, stale, fast, nfast,
                               near_fast, fast_bits, max_neighbours, nbr, nnbr, list_bonds,
                               max_bonds, bonds_prev, nbonds_prev, bonds_next, nbonds_next,
-                              overflow, overflow_row, accel, tool_f, flags)
+                              overflow, overflow_row, accel, tool_f, flags, nstate)
         q0 = next_piece(claimed, 3 * s + 1, lo, end, chunk)
     phase = scene_barrier(arrived, sense, stalled, s, blocks, phase, barrier_cfg)
     # finish: integrate, sum the tool force, clear the scene's per-substep scratch (nobody
@@ -446,6 +447,7 @@ def scene_steps(
     stalled: wp.array[wp.int32],
     barrier_cfg: wp.array[wp.uint64],
     claimed: wp.array[wp.int32],
+    nstate: wp.array[K.NeighbourState],
 ):
     # One launch per step on CUDA: dim = scenes x blocks (block0 0, block_step 1). On the
     # CPU one launch per host thread b: dim = scenes (block0 b, block_step blocks). The
@@ -484,6 +486,6 @@ def scene_steps(
             stale, unsorted, fast, nfast, near_fast, fast_bits, sort_now, keys, counts, first,
             order, scan_part, nbr, nnbr, list_bonds, bonds_prev, nb_prev, bonds_next, nb_next,
             overflow, tool_f, flags, tool_start, tool_slots, force_out, torque_out, bad,
-            arrived, sense, stalled, barrier_cfg, claimed)
+            arrived, sense, stalled, barrier_cfg, claimed, nstate)
     if thread == 0 and stalled[s] != 0:
         bad[s] = 1  # a barrier gave up: this step's results are void (the solver says why)

@@ -26,11 +26,17 @@ nvidia-smi --query-gpu=name,clocks.sm,clocks.max.sm --format=csv | tee "$OUT/gpu
 ln -sfn "$PWD/server" fillsim/server
 room 150 && timeout 140 python3 -m fillsim.cli bench --device cuda --cases "$CASES" --repeats 9 \
   --out "$OUT" 2>&1 | grep -v "^Module" | tee "$OUT/bench.log" | tail -6
-# scene blocks (whole steps in one launch, server/solver/scene_blocks.py): paper and batch32
-mkdir -p "$OUT/blocks"
+# the other shape (server/solver/scene_blocks.py: whole steps in one launch) on the cases
+# that can take either: SHAPE2=launches once the default takes blocks for many scenes
+mkdir -p "$OUT/shape2"
 room 120 && timeout 100 python3 -m fillsim.cli bench --device cuda \
-  --cases "${BLOCK_CASES:-paper,batch8,batch32}" --shape blocks --repeats 9 --out "$OUT/blocks" 2>&1 | grep -v "^Module" |
-  tee "$OUT/blocks.log" | tail -4
+  --cases "${BLOCK_CASES:-paper,batch8,batch32}" --shape "${SHAPE2:-blocks}" --repeats 9 \
+  --no-reference --out "$OUT/shape2" 2>&1 | grep -v "^Module" | tee "$OUT/shape2.log" | tail -4
+# each kernel's GPU time in a step (eager, Warp's activity timing) against the replay
+room 150 && [ -n "${KERNEL_TIMES:-}" ] && PYTHONPATH="/tmp/wpx:$PWD" timeout 90 sh -c "
+  python3 tests/benchmarks/experiments/kernel_times.py --cases $KERNEL_TIMES &&
+  python3 tests/benchmarks/experiments/kernel_times.py --cases batch32 --shape launches" \
+  2>&1 | grep -v "^Module" | tee "$OUT/kernel_times.log" | tail -40
 # whether the grid sort became a conditional graph node (v10; else it runs every substep)
 room 100 && timeout 30 python3 -c "
 from fillsim.server.solver import BatchedSolver
@@ -43,12 +49,12 @@ room 200 && FILLSIM_SOLVER_DEVICE=cuda timeout "${TESTS_S:-180}" python3 -m pyte
   -p no:cacheprovider --tb=short -rfE tests/solver/test_prefix_sum.py tests/solver 2>&1 |
   tee "$OUT/gpu_tests.log" | grep -E "^(FAILED|ERROR)|passed|failed" | tail -12
 # the one-block-per-scene shape (experiments/block_step_probe.py): whole steps in one launch
-room 120 && PYTHONPATH="/tmp/wpx:$PWD" timeout 100 sh -c 'python3 \
+room 120 && [ -z "${SKIP_PROBES:-}" ] && PYTHONPATH="/tmp/wpx:$PWD" timeout 100 sh -c 'python3 \
   tests/benchmarks/experiments/block_step_probe.py --device cuda --check &&
   python3 tests/benchmarks/experiments/block_step_probe.py --device cuda --scenes 1,32 \
   --blocks 1,4 --threads 256,1024' 2>&1 |
   grep -v "^Module" | tee "$OUT/block_probe.log" | tail -9
-room 80 && timeout 75 python3 -m fillsim.server.bench.profile --device cuda --cases paper,batch32 \
+room 80 && [ -z "${SKIP_PROBES:-}" ] && timeout 75 python3 -m fillsim.server.bench.profile --device cuda --cases paper,batch32 \
   2>&1 | grep -v "^Module" | tee "$OUT/profile.log" | tail -40
 # bench_copy DIR TAG COMMIT: the same cases with another solver copy (DIR/server), on
 # this card, without Warp's example (the run above has it)
@@ -66,9 +72,11 @@ bench_copy .basesrv base "${BASE_COMMIT:-base}"
 bench_copy .expsrv exp "${EXP_COMMIT:-experiment}"
 # design questions, cheapest first: the list skin (0.1 by default; the CPU's best is
 # 0.05-0.1) and the 32-lane passes at batch32's 94k slots (auto: one thread per particle)
-for variant in "paper --shape blocks --blocks-per-scene 4" \
-    "paper --shape blocks --blocks-per-scene 32" "paper,batch32 --skin 0.05" \
-    "paper,batch32 --skin 0.2" "batch32 --tiled on"; do
+# VARIANTS: ';'-separated, each the cases and then their options
+IFS=';' read -r -a variants <<< "${VARIANTS:-paper --shape blocks --blocks-per-scene 4;\
+paper --shape blocks --blocks-per-scene 32;paper,batch32 --skin 0.05;\
+paper,batch32 --skin 0.2;batch32 --tiled on}"
+for variant in "${variants[@]}"; do
   room 45 || break
   tag=$(echo "$variant" | tr -cd 'a-z0-9.')
   mkdir -p "$OUT/$tag"

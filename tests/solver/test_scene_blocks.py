@@ -59,6 +59,13 @@ def _run(device: str, scene_blocks: bool, steps: int = STEPS, block_threads: int
     return runs, spec.h
 
 
+def _cpu_only(device: str) -> None:
+    # scene blocks on host threads are the CPU's: a GPU run of the suite skips these (its
+    # CPU device may not compile kernels there)
+    if device != "cpu":
+        pytest.skip("scene blocks on host threads: Warp's CPU device only")
+
+
 @pytest.mark.parametrize("cpu_threads", [1, 2, 4],
                          ids=["one-host-thread", "a-scene-a-thread", "blocks-on-threads"])
 def test_scene_blocks_match_the_launch_path(device: str, cpu_threads: int,
@@ -85,7 +92,8 @@ def test_scene_blocks_match_the_launch_path(device: str, cpu_threads: int,
 
 
 
-def test_host_threads_share_a_scene_unevenly_and_keep_the_bits() -> None:
+def test_host_threads_share_a_scene_unevenly_and_keep_the_bits(device: str) -> None:
+    _cpu_only(device)
     # Two blocks of each scene on host threads claim their passes' slots in chunks, so a
     # thread that starts (or runs) late takes fewer: here the partner starts each step
     # 2 ms late, so the first thread claims all of the first passes. Every slot is still
@@ -165,7 +173,8 @@ def test_the_cpu_default_switches_shape_with_the_layout_and_keeps_the_bits(devic
             assert np.array_equal(getattr(a, name), getattr(b, name)), (k, name)
 
 
-def test_a_block_that_never_arrives_stalls_its_scene_not_the_solver() -> None:
+def test_a_block_that_never_arrives_stalls_its_scene_not_the_solver(device: str) -> None:
+    _cpu_only(device)
     # CPU: one paper scene as two blocks on two host threads, meeting at the scene
     # barriers. The second thread's launch never runs, so the first waits at its first
     # barrier until the timeout: the step ends instead of hanging the server, the scene is
@@ -201,3 +210,29 @@ def test_a_block_that_never_arrives_stalls_its_scene_not_the_solver() -> None:
         solver.step()
     state = solver.read()[again]
     assert np.isfinite(state.positions).all() and np.linalg.norm(state.tool_force) > 0.0
+
+
+def test_cuda_steps_many_scenes_as_blocks_and_one_or_a_few_by_launches(device: str) -> None:
+    # measured on an H200 (docs/solver-performance.md): 32 paper scenes as blocks 1.24x the
+    # launch path, 8 0.98x, one 0.46x; so CUDA takes blocks from 16 scenes, the CPU always
+    many = batched.CUDA_SCENE_BLOCKS_MIN_SCENES
+    paper = [2940]
+    assert batched.default_scene_blocks(True, None, paper * many)
+    assert not batched.default_scene_blocks(True, None, paper * (many - 1))
+    assert batched.default_scene_blocks(False, None, paper)
+    # a scene too large for blocks, or tiled passes asked for: launches everywhere
+    too_large = [batched.EPOCH_GRID_MAX_SLOTS + 1]
+    for cuda in (True, False):
+        assert not batched.default_scene_blocks(cuda, None, paper * many + too_large)
+        assert not batched.default_scene_blocks(cuda, True, paper * many)
+    solver = BatchedSolver(dt=4e-5, device=device)
+    for _ in range(many - 1):
+        solver.add_scene(paper_scene()[0])
+    assert solver.scene_blocks == (device == "cpu")
+    solver.step()  # then the 16th scene changes the shape of a running solver
+    sid = solver.add_scene(paper_scene()[0])
+    assert solver.scene_blocks
+    solver.step()
+    states = solver.read()
+    assert len(states) == many and np.isfinite(states[sid].positions).all()
+    assert all(np.isfinite(st.positions).all() for st in states.values())

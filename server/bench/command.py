@@ -61,6 +61,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--blocks-per-scene", type=whole_number(1), default=None,
                         help="with --shape blocks on CUDA: thread blocks a scene (default: "
                              "SMs / scenes, at most one slot a thread)")
+    parser.add_argument("--tile-lanes", type=whole_number(1), default=None,
+                        help="lanes a particle in the tiled passes (CUDA default 32; 1-1024)")
     parser.add_argument("--block-threads", type=whole_number(1), default=None,
                         help="with --shape blocks on CUDA: threads a block (default 256; "
                              "at most 1024, as the kernel's registers allow)")
@@ -200,7 +202,7 @@ def run(args: argparse.Namespace) -> int:
         shape = SHAPES[args.shape]
         case = build_case(name, device.alias, args.substeps, tiled=tiled, skin=args.skin,
                           scene_blocks=shape, blocks_per_scene=args.blocks_per_scene,
-                          block_threads=args.block_threads)
+                          block_threads=args.block_threads, tile_lanes=args.tile_lanes)
         step = [0]
 
         def call(case=case, step=step) -> None:
@@ -238,6 +240,8 @@ def run(args: argparse.Namespace) -> int:
             "reference_steps_per_s": None if ref is None else round(ref, 1),
             "ratio": None if ref is None else round(rate / ref, 3),
             "tiled": case.solver._tiled(),
+            "tile_lanes": (getattr(case.solver, "_lanes", None)
+                           if case.solver._tiled() else None),
             "shape": "blocks" if getattr(case.solver, "scene_blocks", False) else "launches",
             "blocks_per_scene": _blocks_per_scene(case.solver),
             "block_threads": (getattr(case.solver, "_block_threads", None)

@@ -62,7 +62,7 @@ def block_scene(n_total: int, spacing: float = 5e-4) -> tuple[SceneSpec, dict]:
 def build_case(name: str, device: str, substeps: int, tiled: bool | None = None,
                skin: float | None = None, scene_blocks: bool | None = None,
                blocks_per_scene: int | None = None,
-               block_threads: int | None = None) -> Case:
+               block_threads: int | None = None, tile_lanes: int | None = None) -> Case:
     # None: the solver's defaults (and a solver copy older than these parameters works)
     extra = {} if skin is None else {"neighbour_skin": skin}
     if scene_blocks is not None:
@@ -71,6 +71,8 @@ def build_case(name: str, device: str, substeps: int, tiled: bool | None = None,
         extra["blocks_per_scene"] = blocks_per_scene
     if block_threads is not None:
         extra["block_threads"] = block_threads
+    if tile_lanes is not None:
+        extra["tile_lanes"] = tile_lanes
     solver = BatchedSolver(dt=DT, substeps=substeps, device=device, tiled=tiled, **extra)
     if name == "paper" or name.startswith("batch"):
         count = 1 if name == "paper" else int(name[5:])

@@ -218,12 +218,26 @@ def mark_cells_near(p: SceneParams, xi: wp.vec3, near_fast: wp.array[wp.int32]):
     # A fast particle marks every cell its search ball reaches: a particle there may have
     # it within r_search without having it in its list, so it visits the scene's fast bits
     # this substep (in a large scene: walks the grid).
+    # row_cells' arithmetic with the per-plane parts out of the row loop (the tool's
+    # particles are always fast: this loop is a tail of the keys kernel on the GPU)
     wb = walk_bounds(p, xi, p.r_search)
+    cell = 1.0 / p.inv_cell
     for z in range(wb[2], wb[3] + 1):
+        gz = slab_gap(xi[2], z, p.nz, p.origin[2], cell)
+        rest_z = p.r2_search - gz * gz
+        if rest_z < 0.0:
+            continue
+        plane = p.cell_offset + p.nx * p.ny * z
         for y in range(wb[0], wb[1] + 1):
-            rng = row_cells(p, xi, y, z, p.r2_search)
-            for c in range(rng[0], rng[1]):
-                near_fast[c] = 1  # idempotent store: the same in any order
+            gy = slab_gap(xi[1], y, p.ny, p.origin[1], cell)
+            rest = p.r2_search - gy * gy - gz * gz
+            if rest >= 0.0:
+                ext = wp.sqrt(rest)
+                row = plane + p.nx * y
+                x0 = clamped_cell(xi[0] - ext, p.origin[0], p.inv_cell, p.nx)
+                x1 = clamped_cell(xi[0] + ext, p.origin[0], p.inv_cell, p.nx)
+                for c in range(row + x0, row + x1 + 1):
+                    near_fast[c] = 1  # idempotent store: the same in any order
 
 
 @wp.func
@@ -1416,15 +1430,28 @@ def reduce_tool(
     torque_out: wp.array[wp.vec3],
     bad: wp.array[wp.int32],
 ):
-    # One thread per scene sums its tool particles in a fixed order: deterministic.
+    # One thread per scene sums its tool particles in a fixed order: deterministic. Eight
+    # at a time in straight-line code (a constant range is unrolled), so their loads are in
+    # flight together: one at a time, the chain of dependent loads was the finish
+    # kernel's tail on the GPU. Same order of sums, same bits.
     origin = wp.lerp(pose_from_p[s], pose_to_p[s], alpha)
     fs = wp.vec3(0.0)
     ts = wp.vec3(0.0)
-    for t in range(tool_start[s], tool_start[s + 1]):
+    t = tool_start[s]
+    end = tool_start[s + 1]
+    while t + 8 <= end:
+        for k in range(8):
+            i = tool_slots[t + k]
+            fi = tool_force[i]
+            fs += fi
+            ts += wp.cross(x[i] - origin, fi)
+        t += 8
+    while t < end:
         i = tool_slots[t]
         fi = tool_force[i]
         fs += fi
         ts += wp.cross(x[i] - origin, fi)
+        t += 1
     if not (finite3(fs) and finite3(ts)):
         bad[s] = 1
     if first_substep == 1:

@@ -29,7 +29,7 @@ room 150 && timeout 140 python3 -m fillsim.cli bench --device cuda --cases "$CAS
 # the other shape (server/solver/scene_blocks.py: whole steps in one launch) on the cases
 # that can take either: SHAPE2=launches once the default takes blocks for many scenes
 mkdir -p "$OUT/shape2"
-room 120 && timeout 100 python3 -m fillsim.cli bench --device cuda \
+room 120 && [ -z "${SKIP_SHAPE2:-}" ] && timeout 100 python3 -m fillsim.cli bench --device cuda \
   --cases "${BLOCK_CASES:-paper,batch8,batch32}" --shape "${SHAPE2:-blocks}" --repeats 9 \
   --no-reference --out "$OUT/shape2" 2>&1 | grep -v "^Module" | tee "$OUT/shape2.log" | tail -4
 # each kernel's GPU time in a step (eager, Warp's activity timing) against the replay
@@ -44,10 +44,6 @@ from fillsim.server.solver.builders import paper_scene
 s = BatchedSolver(dt=4e-5, substeps=10, device='cuda'); s.add_scene(paper_scene()[0]); s.step()
 print('conditional sort node:', getattr(s, '_conditional_sort', 'n/a (before v10)'))
 " 2>&1 | grep -v "^Module" | tail -3 | tee "$OUT/conditional.log"
-# the whole solver suite on the card (kernels that never ran on a GPU first), failures named
-room 200 && FILLSIM_SOLVER_DEVICE=cuda timeout "${TESTS_S:-180}" python3 -m pytest -q \
-  -p no:cacheprovider --tb=short -rfE tests/solver/test_prefix_sum.py tests/solver 2>&1 |
-  tee "$OUT/gpu_tests.log" | grep -E "^(FAILED|ERROR)|passed|failed" | tail -12
 # the one-block-per-scene shape (experiments/block_step_probe.py): whole steps in one launch
 room 120 && [ -z "${SKIP_PROBES:-}" ] && PYTHONPATH="/tmp/wpx:$PWD" timeout 100 sh -c 'python3 \
   tests/benchmarks/experiments/block_step_probe.py --device cuda --check &&
@@ -73,7 +69,7 @@ bench_copy .expsrv exp "${EXP_COMMIT:-experiment}"
 # design questions, cheapest first: the list skin (0.1 by default; the CPU's best is
 # 0.05-0.1) and the 32-lane passes at batch32's 94k slots (auto: one thread per particle)
 # VARIANTS: ';'-separated, each the cases and then their options
-IFS=';' read -r -a variants <<< "${VARIANTS:-paper --shape blocks --blocks-per-scene 4;\
+IFS=';' read -r -a variants <<< "${VARIANTS-paper --shape blocks --blocks-per-scene 4;\
 paper --shape blocks --blocks-per-scene 32;paper,batch32 --skin 0.05;\
 paper,batch32 --skin 0.2;batch32 --tiled on}"
 for variant in "${variants[@]}"; do
@@ -84,6 +80,10 @@ for variant in "${variants[@]}"; do
   timeout 40 python3 -m fillsim.cli bench --device cuda --cases $variant --repeats 9 \
     --no-reference --out "$OUT/$tag" 2>&1 | grep -v "^Module" | tee "$OUT/$tag.log" | tail -3
 done
+# the whole solver suite on the card after the timings (kernels that never ran on a GPU first), failures named
+room 200 && FILLSIM_SOLVER_DEVICE=cuda timeout "${TESTS_S:-180}" python3 -m pytest -q \
+  -p no:cacheprovider --tb=short -rfE tests/solver/test_prefix_sum.py tests/solver 2>&1 |
+  tee "$OUT/gpu_tests.log" | grep -E "^(FAILED|ERROR)|passed|failed" | tail -12
 rm -f fillsim/server
 # the load run: ~70 s of set-up and tear-down around its clients' seconds
 left=$((CALL_S - SECONDS - 70))

@@ -219,6 +219,7 @@ class BatchedSolver:
         self._chooser = (HostThreadChooser(self._threads)
                          if cpu_threads is None and self._threads > 1 else None)
         self._lanes = self._lanes_for(tile_lanes)
+        self._mark_lanes_choice: int | None = None  # grid_keys' lanes a slot (tests: CPU)
         self._pool = (ThreadPoolExecutor(self._threads - 1, thread_name_prefix="sph")
                       if self._threads > 1 else None)
         self._scenes: dict[int, _Scene] = {}  # in slot order
@@ -741,6 +742,10 @@ class BatchedSolver:
         semi = 1 if self.integrator == "semi_implicit" else 0
         mn = self.max_neighbours
         finish_threads = T + nsc  # slots, then one per scene (its launch dim and grid stride)
+        # threads marking a fast particle's cells (CUDA, small layouts: its serial rows were
+        # the keys kernel's tail; the CPU and a million slots keep one)
+        mark_lanes = self._mark_lanes_choice or (
+            K.MARK_LANES if dev.is_cuda and T <= K.MARK_LANES_MAX_SLOTS else 1)
         ops: list = []
 
         def rec(kernel, dim, inputs):
@@ -785,11 +790,11 @@ class BatchedSolver:
             bp, np_ = a[_BOND_ARRAYS[g % 2]], a["nb0" if g % 2 == 0 else "nb1"]
             bn, nn = a[_BOND_ARRAYS[(g + 1) % 2]], a["nb1" if g % 2 == 0 else "nb0"]
             alpha = (k + 1) / self.substeps
-            ops.append(rec(K.grid_keys, T, [
+            ops.append(rec(K.grid_keys, (T, mark_lanes), [
                 a["x"], a["v"], a["x_local"], a["x_built"], a["kind"], a["scene"], a["params"],
                 a["pose_from_p"], a["pose_from_q"], a["pose_to_p"], a["pose_to_q"], alpha,
                 1.0 / dt, mn, a["nnbr"], a["stale"], a["fast"], a["nfast"], a["near_fast"],
-                a["fast_bits"], a["sort_now"]]))
+                a["fast_bits"], a["sort_now"], mark_lanes]))
             ops.append(sort_grid)
             ops.append(rec_pass(K.density_pressure, K.density_pressure_tiled, [
                 a["x"], a["kind"], a["mass"], a["rest_density"], a["k_pressure"], a["scene"],

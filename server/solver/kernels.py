@@ -214,30 +214,31 @@ def walk_bounds(p: SceneParams, xi: wp.vec3, r: float) -> wp.vec4i:
 
 
 @wp.func
-def mark_cells_near(p: SceneParams, xi: wp.vec3, near_fast: wp.array[wp.int32]):
+def mark_cells_near(p: SceneParams, xi: wp.vec3, near_fast: wp.array[wp.int32], lane: int,
+                    lanes: int):
     # A fast particle marks every cell its search ball reaches: a particle there may have
     # it within r_search without having it in its list, so it visits the scene's fast bits
-    # this substep (in a large scene: walks the grid).
-    # row_cells' arithmetic with the per-plane parts out of the row loop (the tool's
-    # particles are always fast: this loop is a tail of the keys kernel on the GPU)
+    # this substep (in a large scene: walks the grid). The ball's rows are shared by
+    # `lanes` threads (lane: this one's share, every lanes-th row): on the GPU one thread's
+    # ~25 rows of serial arithmetic were the tail of the keys kernel (the tool's
+    # particles are always fast). row_cells' arithmetic, the same cells in any split.
     wb = walk_bounds(p, xi, p.r_search)
     cell = 1.0 / p.inv_cell
-    for z in range(wb[2], wb[3] + 1):
+    ny_rows = wb[1] - wb[0] + 1
+    rows = ny_rows * (wb[3] - wb[2] + 1)
+    for r in range(lane, rows, lanes):
+        z = wb[2] + r // ny_rows
+        y = wb[0] + r % ny_rows
         gz = slab_gap(xi[2], z, p.nz, p.origin[2], cell)
-        rest_z = p.r2_search - gz * gz
-        if rest_z < 0.0:
-            continue
-        plane = p.cell_offset + p.nx * p.ny * z
-        for y in range(wb[0], wb[1] + 1):
-            gy = slab_gap(xi[1], y, p.ny, p.origin[1], cell)
-            rest = p.r2_search - gy * gy - gz * gz
-            if rest >= 0.0:
-                ext = wp.sqrt(rest)
-                row = plane + p.nx * y
-                x0 = clamped_cell(xi[0] - ext, p.origin[0], p.inv_cell, p.nx)
-                x1 = clamped_cell(xi[0] + ext, p.origin[0], p.inv_cell, p.nx)
-                for c in range(row + x0, row + x1 + 1):
-                    near_fast[c] = 1  # idempotent store: the same in any order
+        gy = slab_gap(xi[1], y, p.ny, p.origin[1], cell)
+        rest = p.r2_search - gy * gy - gz * gz
+        if rest >= 0.0:
+            ext = wp.sqrt(rest)
+            row = p.cell_offset + p.nx * (y + p.ny * z)
+            x0 = clamped_cell(xi[0] - ext, p.origin[0], p.inv_cell, p.nx)
+            x1 = clamped_cell(xi[0] + ext, p.origin[0], p.inv_cell, p.nx)
+            for c in range(row + x0, row + x1 + 1):
+                near_fast[c] = 1  # idempotent store: the same in any order
 
 
 @wp.func
@@ -264,6 +265,7 @@ def slot_keys(
     near_fast: wp.array[wp.int32],
     fast_bits: wp.array[wp.uint32],
     sort_now: wp.array[wp.int32],
+    mark_lanes: int,
 ):
     # First of a substep, per slot (grid_keys; the keys phase of scene blocks): place TOOL particles
     # from the pose; flag the particle FAST once it has moved more than half the skin since its
@@ -299,7 +301,8 @@ def slot_keys(
             sort_now[0] = 1  # its walkers need the grid at current positions
         if (wp.atomic_add(nfast, s, 1) + 1) * FAST_SHARE > p.slot_end - p.slot_offset:
             sort_now[0] = 1
-        mark_cells_near(p, xi, near_fast)
+        if mark_lanes == 1:  # else grid_keys' lanes mark its cells
+            mark_cells_near(p, xi, near_fast, 0, 1)
     if nnbr[i] > max_neighbours:
         stale[s] = 1
     if stale[s] == 1:
@@ -329,10 +332,54 @@ def grid_keys(
     near_fast: wp.array[wp.int32],
     fast_bits: wp.array[wp.uint32],
     sort_now: wp.array[wp.int32],
+    mark_lanes: int,
 ):
-    slot_keys(wp.tid(), x, v, x_local, x_built, kind, scene, params, pose_from_p, pose_from_q,
-              pose_to_p, pose_to_q, alpha, inv_dt, max_neighbours, nnbr, stale, fast, nfast,
-              near_fast, fast_bits, sort_now)
+    # dim (slots, mark_lanes): lane 0 runs the slot's keys; with more lanes, all of them
+    # then mark a fast particle's cells together (lane 0 skips that part)
+    i, lane = wp.tid()
+    if lane == 0:
+        slot_keys(i, x, v, x_local, x_built, kind, scene, params, pose_from_p, pose_from_q,
+                  pose_to_p, pose_to_q, alpha, inv_dt, max_neighbours, nnbr, stale, fast,
+                  nfast, near_fast, fast_bits, sort_now, mark_lanes)
+    if mark_lanes > 1:
+        mark_if_fast(i, lane, mark_lanes, x, x_local, x_built, kind, scene, params,
+                     pose_from_p, pose_from_q, pose_to_p, pose_to_q, alpha, fast, near_fast)
+
+
+@wp.func
+def mark_if_fast(
+    i: int,
+    lane: int,
+    lanes: int,
+    x: wp.array[wp.vec3],
+    x_local: wp.array[wp.vec3],
+    x_built: wp.array[wp.vec3],
+    kind: wp.array[wp.int32],
+    scene: wp.array[wp.int32],
+    params: wp.array[SceneParams],
+    pose_from_p: wp.array[wp.vec3],
+    pose_from_q: wp.array[wp.quat],
+    pose_to_p: wp.array[wp.vec3],
+    pose_to_q: wp.array[wp.quat],
+    alpha: float,
+    fast: wp.array[wp.int32],
+    near_fast: wp.array[wp.int32],
+):
+    # slot_keys' fast test for slot i, taken again by each lane: a TOOL particle's place
+    # from the pose (lane 0 may be writing x[i]), fast[i] as before or after lane 0 sets
+    # it (it sets 1 only when the test holds): every lane decides as lane 0 does
+    ki = kind[i]
+    if ki == KIND_EMPTY:
+        return
+    s = scene[i]
+    p = params[s]
+    xi = x[i]
+    if ki == KIND_TOOL:
+        pose = tool_pose_at(s, pose_from_p, pose_from_q, pose_to_p, pose_to_q, alpha)
+        xi = wp.transform_point(pose, x_local[i])
+    d = xi - x_built[i]
+    if fast[i] == 1 or wp.dot(d, d) > p.half_skin2:
+        mark_cells_near(p, xi, near_fast, lane, lanes)
 
 
 @wp.func
@@ -1050,6 +1097,10 @@ def forces(
 # kernels take the lane count as an argument: 1 on CPU (Warp's CPU tiles are one lane
 # wide), where a tiled pass is the serial pass in the same order, bit for bit.
 TILE_LANES = 32
+# grid_keys on CUDA: threads sharing a fast particle's cell marks, in layouts of up to
+# MARK_LANES_MAX_SLOTS slots (beyond, the extra threads cost more than the tail they cut)
+MARK_LANES = 8
+MARK_LANES_MAX_SLOTS = 131072
 
 
 @wp.func

@@ -321,7 +321,7 @@ def scene_substep(
         for i in range(lo + lane, hi, atomic_lanes):
             K.slot_keys(i, x, v, x_local, x_built, kind, scene, params, pose_from_p,
                         pose_from_q, pose_to_p, pose_to_q, alpha, inv_dt, max_neighbours, nnbr,
-                        stale, fast, nfast, near_fast, fast_bits, sort_now)
+                        stale, fast, nfast, near_fast, fast_bits, sort_now, 1)
     phase = scene_barrier(arrived, sense, stalled, s, blocks, phase, barrier_cfg)
     # a rebuilding scene bins its current positions; after a relayout the epoch ones
     if K.scene_rebuilds(p, s, stale, nfast) == 1 or unsorted[s] == 1:

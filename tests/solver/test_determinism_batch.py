@@ -127,3 +127,22 @@ def test_bond_states_kept_in_list_entries_match_the_bond_list_search(device: str
         snaps.append(_snapshot(st))
     assert used[0] > 100, used  # substeps that kept their lists, where entries are read
     assert snaps[0] == snaps[1]
+
+
+@pytest.mark.parametrize("lanes", [2, 8])
+def test_fast_particles_cell_marks_shared_by_lanes_keep_the_bits(device: str,
+                                                                 lanes: int) -> None:
+    # On CUDA grid_keys gives each slot several threads that share a fast particle's cell
+    # marks (the tool's particles are always fast). The marked cells, so every sum, are
+    # those of one thread marking them all; on the CPU the lanes run one after another.
+    snaps = []
+    for mark_lanes in (1, lanes):
+        spec, geo = paper_scene()
+        solver = BatchedSolver(dt=4e-5, substeps=2, device=device, scene_blocks=False)
+        solver._mark_lanes_choice = mark_lanes
+        sid = solver.add_scene(spec)
+        _drive(solver, sid, geo, STEPS)
+        st = solver.read()[sid]
+        assert np.linalg.norm(st.tool_force) > 0.0
+        snaps.append(_snapshot(st))
+    assert snaps[0] == snaps[1]

@@ -95,6 +95,23 @@ MIN_SLOTS_PER_THREAD = 1024
 BLOCK_CHUNK_SLOTS = 64
 
 
+def block_threads_for(requested: int | None, cuda: bool,
+                      scene_blocks_choice: bool | None) -> int:
+    """Threads a scene block: CUDA THREADS (at most that: the scene-steps kernel's
+    registers do not fit 512 threads a block, CUDA error 701 on an H100); CPU one lane,
+    or Warp's CPU blocks (fibers) to check the lanes' shares, the in-block sort and the
+    barriers as CUDA runs them."""
+    if requested is None:
+        return B.THREADS if cuda else 1
+    most = B.THREADS if cuda else 1024
+    if scene_blocks_choice is False or not 1 <= requested <= most:
+        raise ValueError(f"block_threads needs scene blocks (not scene_blocks=False) and is "
+                         f"1-{most} on {'CUDA' if cuda else 'the CPU'}, not {requested}")
+    if requested > 1 and not cuda and not wp.config.enable_cpu_blocks:
+        raise ValueError("block_threads > 1 on CPU needs wp.config.enable_cpu_blocks = True")
+    return int(requested)
+
+
 def default_scene_blocks(cuda: bool, tiled_choice: bool | None,
                          capacities: list[int]) -> bool:
     """Whether a layout of scenes of these capacities steps as scene blocks unless told:
@@ -847,16 +864,7 @@ class BatchedSolver:
         return max(1, min(sms // nsc, -(-widest // self._block_threads)))
 
     def _block_threads_for(self, requested: int | None) -> int:
-        # CUDA: THREADS; CPU: one lane, or Warp's CPU blocks (fibers) to check the lanes'
-        # shares, the in-block sort and the barriers as CUDA runs them
-        if requested is None:
-            return B.THREADS if self.device.is_cuda else 1
-        if self._scene_blocks_choice is False or not 1 <= requested <= 1024:
-            raise ValueError(f"block_threads needs scene blocks (not scene_blocks=False) "
-                             f"and is 1-1024, not {requested}")
-        if requested > 1 and not self.device.is_cuda and not wp.config.enable_cpu_blocks:
-            raise ValueError("block_threads > 1 on CPU needs wp.config.enable_cpu_blocks = True")
-        return int(requested)
+        return block_threads_for(requested, self.device.is_cuda, self._scene_blocks_choice)
 
     def _scene_steps_launch(self, parity: int, width: int):
         """Scene blocks: the whole step (all substeps) as one recorded launch."""

@@ -66,6 +66,7 @@ bench_copy() {
 bench_copy .basesrv base "${BASE_COMMIT:-base}"
 # an experimental copy (.expsrv/server, made like .basesrv from a patch), if carried
 bench_copy .expsrv exp "${EXP_COMMIT:-experiment}"
+bench_copy .exp2srv exp2 "${EXP2_COMMIT:-experiment2}"
 # design questions, cheapest first: the list skin (0.1 by default; the CPU's best is
 # 0.05-0.1) and the 32-lane passes at batch32's 94k slots (auto: one thread per particle)
 # VARIANTS: ';'-separated, each the cases and then their options

@@ -87,7 +87,7 @@ EPOCH_GRID_MAX_SLOTS = 8192
 # CPU: a pass is split over host threads only when each gets at least this many slots; a
 # hand-off to a sleeping thread costs ~0.1-0.25 ms on the 2-core VM, more than a small
 # scene's whole pass.
-# CUDA steps this many scenes or more as scene blocks (H200, 2026-12-21, paper scenes:
+# CUDA steps this many scenes or more as scene blocks (H200 and H100, 2026-12-21, paper scenes:
 # 32 as blocks 1.24x the launch path, 8 0.98x, 1 0.46x)
 CUDA_SCENE_BLOCKS_MIN_SCENES = 16
 MIN_SLOTS_PER_THREAD = 1024
@@ -98,7 +98,7 @@ BLOCK_CHUNK_SLOTS = 64
 def block_threads_for(requested: int | None, cuda: bool,
                       scene_blocks_choice: bool | None) -> int:
     """Threads a scene block: CUDA THREADS (at most that: the scene-steps kernel's
-    registers do not fit 512 threads a block, CUDA error 701 on an H100); CPU one lane,
+    registers are capped to fit THREADS, more fail to launch, CUDA error 701); CPU one lane,
     or Warp's CPU blocks (fibers) to check the lanes' shares, the in-block sort and the
     barriers as CUDA runs them."""
     if requested is None:

@@ -29,7 +29,11 @@ from .kernels import SceneParams
 
 wp.set_module_options({"enable_backward": False})
 
-THREADS = 256  # threads per block on CUDA (a CPU block is one lane unless Warp's CPU blocks)
+# threads per block on CUDA (a CPU block is one lane unless Warp's CPU blocks); the step
+# kernel's registers capped so that they fit (H100, batch32: 256 threads uncapped 3 525
+# steps/s, 512 capped at 128 registers 3 784, 768 at 80 3 823, 1 024 at 64 3 202)
+THREADS = 512
+MAX_REGISTERS = 65536 // THREADS
 
 
 @wp.func_native("""
@@ -377,7 +381,7 @@ def scene_substep(
     return scene_barrier(arrived, sense, stalled, s, blocks, phase, barrier_cfg)
 
 
-@wp.kernel
+@wp.kernel(cuda_max_registers=MAX_REGISTERS)
 def scene_steps(
     blocks: int,
     block0: int,

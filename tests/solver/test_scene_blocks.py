@@ -239,12 +239,13 @@ def test_cuda_steps_many_scenes_as_blocks_and_one_or_a_few_by_launches(device: s
 
 
 def test_block_threads_the_card_cannot_launch_are_refused_up_front() -> None:
-    # 512 threads a block failed on an H100 (CUDA error 701 when the step's graph was made:
-    # the scene-steps kernel's registers do not fit); the solver says so when it is made
-    assert batched.block_threads_for(None, True, None) == 256
+    # more threads a block than the step kernel's registers are capped for fail on the
+    # card (CUDA error 701 when the step's graph is made: 512 uncapped on an H100); the
+    # solver says so when it is made
+    assert batched.block_threads_for(None, True, None) == 512
     assert batched.block_threads_for(128, True, True) == 128
-    with pytest.raises(ValueError, match="1-256 on CUDA, not 512"):
-        batched.block_threads_for(512, True, True)
+    with pytest.raises(ValueError, match="1-512 on CUDA, not 1024"):
+        batched.block_threads_for(1024, True, True)
     with pytest.raises(ValueError, match="not scene_blocks=False"):
         batched.block_threads_for(64, True, False)
     with pytest.raises(ValueError, match="1-1024 on the CPU, not 0"):

@@ -59,3 +59,6 @@ def test_scene_blocks_compile_for_sm90(tmp_path) -> None:
     assert "scene_steps" in text
     assert "bar.sync" in text and "membar.gl" in text  # the scene barrier is in
     assert "%globaltimer" in text  # and its bounded wait
+    # the register cap that lets THREADS threads a block launch (uncapped, 512 failed on
+    # an H100 with CUDA error 701)
+    assert f".maxnreg {B.MAX_REGISTERS}" in text

@@ -87,10 +87,10 @@ EPOCH_GRID_MAX_SLOTS = 8192
 # CPU: a pass is split over host threads only when each gets at least this many slots; a
 # hand-off to a sleeping thread costs ~0.1-0.25 ms on the 2-core VM, more than a small
 # scene's whole pass.
-# CUDA steps this many scenes or more as scene blocks (H200 and H100, 2026-12-21, paper scenes:
-# 32 as blocks 1.24x the launch path, 8 0.98x, 1 0.46x)
-CUDA_SCENE_BLOCKS_MIN_SCENES = 16
 MIN_SLOTS_PER_THREAD = 1024
+# CUDA steps this many scenes or more as scene blocks (H200 and H100, 2026-12-21, paper
+# scenes: 32 as blocks 1.24-1.28x the launch path, 8 0.98x, 1 0.46x)
+CUDA_SCENE_BLOCKS_MIN_SCENES = 16
 # Scene blocks on host threads: slots a thread claims at a time from a pass's counter
 BLOCK_CHUNK_SLOTS = 64
 
@@ -221,10 +221,9 @@ class BatchedSolver:
         self.use_graph = use_graph and self.device.is_cuda
         self._tiled_choice = tiled  # None: CUDA by layout size (TILED_MAX_SLOTS), CPU serial
         # whole steps in one launch, each scene's blocks through all phases (scene_blocks.py).
-        # None: on the CPU whenever every scene fits them and no tiled choice was made (two
-        # host threads meet at barriers instead of handing each pass off: 1.6-1.7x Warp's
-        # example against the launch path's 1.05-1.23x in alternate quiet runs); on CUDA
-        # not until measured there (docs/solver-performance.md).
+        # None: whenever every scene fits them and no tiled choice was made, on CUDA from
+        # CUDA_SCENE_BLOCKS_MIN_SCENES scenes (default_scene_blocks; the figures behind it
+        # are in docs/solver-performance.md).
         self._scene_blocks_choice = scene_blocks
         if blocks_per_scene is not None and not (
                 scene_blocks is True and self.device.is_cuda and blocks_per_scene >= 1):
@@ -983,10 +982,23 @@ class BatchedSolver:
     def _tile_lanes(self) -> int:
         return self._lanes
 
+    def load_kernels(self) -> None:
+        """Compile (or load from Warp's kernel cache) every kernel this solver can step
+        with, at the block sizes it launches them with: a layout that changes shape (on
+        CUDA the 16th scene turns scene blocks on) must not stall every scene for a
+        compile. The server's worker calls this at start."""
+        dev = self.device
+        wp.load_module(K, device=dev)
+        if self._lanes > 1:
+            wp.load_module(K, device=dev, block_dim=self._lanes)  # the tiled passes
+        wp.load_module(B, device=dev, block_dim=self._block_threads)
+        if dev.is_cuda:
+            wp.load_module(P, device=dev, block_dim=P.BLOCK_THREADS)
+
     def _capture(self, parity: int, ops: list):
         dev = self.device
         if self.scene_blocks:  # one kernel, its own sort: nothing else to warm
-            wp.load_module(B, device=dev)
+            wp.load_module(B, device=dev, block_dim=self._block_threads)
         else:
             wp.load_module(K, device=dev)
             # warm the sort's scratch memory outside the capture (no simulation state)
@@ -994,7 +1006,7 @@ class BatchedSolver:
             scratch_k = wp.zeros(2 * T, dtype=wp.int32, device=dev)
             scratch_v = wp.zeros(2 * T, dtype=wp.int32, device=dev)
             wp.utils.radix_sort_pairs(scratch_k, scratch_v, T, 0, self._key_bits)
-            wp.load_module(P, device=dev)
+            wp.load_module(P, device=dev, block_dim=P.BLOCK_THREADS)
         wp.synchronize_device(dev)
         try:
             with wp.ScopedCapture(device=dev) as cap:

@@ -108,7 +108,11 @@ class ExerciseLayerBackend:
         return Attempt(blueprint.built, solver, scene_id)
 
     def warmup(self, solver: Any) -> None:
-        """Compile the solver's kernels on a tiny scene so the first session does not wait."""
+        """Compile the solver's kernels on a tiny scene so the first session does not wait
+        (and those of the shapes a later layout may switch to)."""
+        load = getattr(solver, "load_kernels", None)
+        if callable(load):
+            load()
         bp = self.build(WARMUP_EXERCISE, WARMUP_SCALE)
         sid = solver.add_scene(bp.spec)
         try:

@@ -17,6 +17,8 @@ import numpy as np
 import pytest
 import warp as wp
 from fillsim.server.solver import BatchedSolver, Kind, SolverBlowup, batched
+from fillsim.server.solver import kernels as K
+from fillsim.server.solver import scene_blocks as B
 from fillsim.server.solver.builders import paper_scene, paper_tool_path
 from solver_testkit import hold_back_partner_threads
 
@@ -250,3 +252,17 @@ def test_block_threads_the_card_cannot_launch_are_refused_up_front() -> None:
         batched.block_threads_for(64, True, False)
     with pytest.raises(ValueError, match="1-1024 on the CPU, not 0"):
         BatchedSolver(dt=4e-5, device="cpu", scene_blocks=True, block_threads=0)
+
+
+def test_load_kernels_readies_both_shapes_at_their_block_sizes(device: str) -> None:
+    # the worker calls it at start: on CUDA the 16th student's scene turns scene blocks
+    # on, and a compile then would stall every live scene
+    solver = BatchedSolver(dt=4e-5, device=device)
+    solver.load_kernels()
+    context = wp.get_device(device).context if wp.get_device(device).is_cuda else None
+    blocks = B.scene_steps.module.execs
+    launches = K.grid_keys.module.execs
+    assert (context, solver._block_threads) in blocks
+    assert any(key[0] == context for key in launches)
+    if solver._lanes > 1:
+        assert (context, solver._lanes) in launches  # the tiled passes' block size

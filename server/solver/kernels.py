@@ -1098,9 +1098,11 @@ def forces(
 # wide), where a tiled pass is the serial pass in the same order, bit for bit.
 TILE_LANES = 32
 # grid_keys on CUDA: threads sharing a fast particle's cell marks, in layouts of up to
-# MARK_LANES_MAX_SLOTS slots (beyond, the extra threads cost more than the tail they cut)
+# MARK_LANES_MAX_SLOTS slots (H100: keys 12.0 -> 8.4 us at paper, 2 940 slots, and batch8,
+# 23 520, 1.03x a step; at batch32's 94 080 slots on the launch path 17.3 -> 21.3 us, the
+# extra threads cost more than the tail they cut)
 MARK_LANES = 8
-MARK_LANES_MAX_SLOTS = 131072
+MARK_LANES_MAX_SLOTS = 32768
 
 
 @wp.func

@@ -2,21 +2,24 @@
 # Everything of one warm GPU machine in one device call, for a session with little device
 # time left (after ../shared/tools/gpu-warp-prepare's first call put part00 in /tmp/wp), in
 # order of what matters most, each step only if CALL_S seconds still leave room for it:
-#   `fillsim bench` with Warp's example; the CUDA validation tests (kernels that never ran
-#   on a GPU come first); the solver's per-op profile (eager and in-graph); the previous
-#   kernels on the same card (.basesrv/server: `git archive <base> server | tar -x -C
-#   .basesrv`; this commit's server/bench is copied over it here, so both get the same
-#   warm-up; BASE_COMMIT=<base>); an experimental copy in .expsrv/server the same way
-#   (EXP_COMMIT=<label>), if carried, e.g. `mkdir .expsrv && git archive HEAD server | tar
-#   -x -C .expsrv && (cd .expsrv && patch -p1 < ../tests/benchmarks/experiments/X.patch)`;
-#   bench variants
-#   (list skin 0.05 and 0.2, 32-lane passes at batch32); the one-block-per-scene probe
-#   (tests/benchmarks/experiments/block_step_probe.py); a load run of
-#   CLIENTS clients that ends inside the call (what is left, up to 300 s of clients).
+#   `fillsim bench` on CASES with Warp's example; the other shape (SHAPE2, blocks unless
+#   given; BLOCK_CASES; SKIP_SHAPE2=1 leaves it out); each kernel's GPU time in a step
+#   (KERNEL_TIMES=<cases>, experiments/kernel_times.py); whether the grid sort is a
+#   conditional graph node; the one-block-per-scene probe and the per-op profile (unless
+#   SKIP_PROBES=1); the previous kernels on the same card (.basesrv/server: `git archive
+#   <base> server | tar -x -C .basesrv`; this commit's server/bench is copied over it
+#   here, so both get the same warm-up; BASE_COMMIT=<base>); experimental copies in
+#   .expsrv/server and .exp2srv/server the same way (EXP_COMMIT, EXP2_COMMIT: labels), if
+#   carried, e.g. `mkdir .expsrv && git archive HEAD server | tar -x -C .expsrv && (cd
+#   .expsrv && patch -p1 < ../tests/benchmarks/experiments/X.patch)`; bench VARIANTS
+#   (';'-separated "cases options"; empty: none); the solver suite on the card (TESTS_S
+#   seconds); a load run of CLIENTS clients that ends inside the call (what is left, up to
+#   300 s of clients; needs .whl).
 # The full 32 x 600 s load run needs two calls of its own: gpu_load.sh start, then wait.
 # Only 8 files come back from a call: everything under $OUT ends in session.tgz, with the
 # main bench record beside it.
-# carry: [".gpu/warp.part01", ".whl", ".basesrv"] (and ".expsrv" for an experiment)
+# carry: [".gpu/warp.part01", ".basesrv"] (and ".expsrv", ".exp2srv", ".whl" as needed).
+# Name the commits (FILLSIM_COMMIT, BASE_COMMIT): the device copy's git may be stale.
 set -u
 mkdir -p /tmp/wpx && cat /tmp/wp/warp.part00 .gpu/warp.part01 | xz -d | tar -x -C /tmp/wpx || exit 1
 export PYTHONPATH=/tmp/wpx PYTHONUNBUFFERED=1 WARP_CACHE_PATH=/tmp/wcache

@@ -168,27 +168,9 @@ def slab_gap(q: float, k: int, n: int, origin: float, cell: float) -> float:
 
 
 @wp.func
-def row_range(
-    p: SceneParams, xi: wp.vec3, y: int, z: int, r2: float, first: wp.array[wp.int32]
-) -> wp.vec2i:
-    # Sorted positions of the cells of row (y, z) that a ball of radius sqrt(r2) around xi
-    # can reach: contiguous, as keys run x-fastest. Empty when the row is out of reach.
-    cell = 1.0 / p.inv_cell
-    gy = slab_gap(xi[1], y, p.ny, p.origin[1], cell)
-    gz = slab_gap(xi[2], z, p.nz, p.origin[2], cell)
-    rest = r2 - gy * gy - gz * gz
-    if rest < 0.0:
-        return wp.vec2i(0, 0)
-    ext = wp.sqrt(rest)
-    x0 = clamped_cell(xi[0] - ext, p.origin[0], p.inv_cell, p.nx)
-    x1 = clamped_cell(xi[0] + ext, p.origin[0], p.inv_cell, p.nx)
-    row = p.cell_offset + p.nx * (y + p.ny * z)
-    return wp.vec2i(first[row + x0], first[row + x1 + 1])
-
-
-@wp.func
 def row_cells(p: SceneParams, xi: wp.vec3, y: int, z: int, r2: float) -> wp.vec2i:
-    # Global cell ids [c0, c1) of row (y, z) that a ball of radius sqrt(r2) reaches.
+    # Global cell ids [c0, c1) of row (y, z) that a ball of radius sqrt(r2) around xi can
+    # reach: contiguous, as keys run x-fastest; (0, 0) when the row is out of reach.
     cell = 1.0 / p.inv_cell
     gy = slab_gap(xi[1], y, p.ny, p.origin[1], cell)
     gz = slab_gap(xi[2], z, p.nz, p.origin[2], cell)
@@ -203,6 +185,17 @@ def row_cells(p: SceneParams, xi: wp.vec3, y: int, z: int, r2: float) -> wp.vec2
 
 
 @wp.func
+def row_range(
+    p: SceneParams, xi: wp.vec3, y: int, z: int, r2: float, first: wp.array[wp.int32]
+) -> wp.vec2i:
+    # Sorted positions of the particles in the cells of row (y, z) that the ball reaches.
+    cells = row_cells(p, xi, y, z, r2)
+    if cells[1] == 0:
+        return wp.vec2i(0, 0)
+    return wp.vec2i(first[cells[0]], first[cells[1]])
+
+
+@wp.func
 def walk_bounds(p: SceneParams, xi: wp.vec3, r: float) -> wp.vec4i:
     # (y0, y1, z0, z1) of the rows within reach r of xi
     return wp.vec4i(
@@ -214,6 +207,13 @@ def walk_bounds(p: SceneParams, xi: wp.vec3, r: float) -> wp.vec4i:
 
 
 @wp.func
+def walk_rows(wb: wp.vec4i) -> int:
+    # Number of (y, z) rows of a walk; row r is y = y0 + r % ny, z = z0 + r // ny, so rows
+    # taken in increasing r follow the serial walk's order (z outer, y inner).
+    return (wb[1] - wb[0] + 1) * (wb[3] - wb[2] + 1)
+
+
+@wp.func
 def mark_cells_near(p: SceneParams, xi: wp.vec3, near_fast: wp.array[wp.int32], lane: int,
                     lanes: int):
     # A fast particle marks every cell its search ball reaches: a particle there may have
@@ -221,24 +221,13 @@ def mark_cells_near(p: SceneParams, xi: wp.vec3, near_fast: wp.array[wp.int32], 
     # this substep (in a large scene: walks the grid). The ball's rows are shared by
     # `lanes` threads (lane: this one's share, every lanes-th row): on the GPU one thread's
     # ~25 rows of serial arithmetic were the tail of the keys kernel (the tool's
-    # particles are always fast). row_cells' arithmetic, the same cells in any split.
+    # particles are always fast). The same cells in any split.
     wb = walk_bounds(p, xi, p.r_search)
-    cell = 1.0 / p.inv_cell
-    ny_rows = wb[1] - wb[0] + 1
-    rows = ny_rows * (wb[3] - wb[2] + 1)
-    for r in range(lane, rows, lanes):
-        z = wb[2] + r // ny_rows
-        y = wb[0] + r % ny_rows
-        gz = slab_gap(xi[2], z, p.nz, p.origin[2], cell)
-        gy = slab_gap(xi[1], y, p.ny, p.origin[1], cell)
-        rest = p.r2_search - gy * gy - gz * gz
-        if rest >= 0.0:
-            ext = wp.sqrt(rest)
-            row = p.cell_offset + p.nx * (y + p.ny * z)
-            x0 = clamped_cell(xi[0] - ext, p.origin[0], p.inv_cell, p.nx)
-            x1 = clamped_cell(xi[0] + ext, p.origin[0], p.inv_cell, p.nx)
-            for c in range(row + x0, row + x1 + 1):
-                near_fast[c] = 1  # idempotent store: the same in any order
+    ny = wb[1] - wb[0] + 1
+    for r in range(lane, walk_rows(wb), lanes):
+        cells = row_cells(p, xi, wb[0] + r % ny, wb[2] + r // ny, p.r2_search)
+        for c in range(cells[0], cells[1]):
+            near_fast[c] = 1  # idempotent store: the same in any order
 
 
 @wp.func
@@ -1103,13 +1092,6 @@ TILE_LANES = 32
 # extra threads cost more than the tail they cut)
 MARK_LANES = 8
 MARK_LANES_MAX_SLOTS = 32768
-
-
-@wp.func
-def walk_rows(wb: wp.vec4i) -> int:
-    # Number of (y, z) rows of a walk; row r is y = y0 + r % ny, z = z0 + r // ny, so rows
-    # taken in increasing r follow the serial walk's order (z outer, y inner).
-    return (wb[1] - wb[0] + 1) * (wb[3] - wb[2] + 1)
 
 
 @wp.func

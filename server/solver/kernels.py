@@ -231,6 +231,26 @@ def mark_cells_near(p: SceneParams, xi: wp.vec3, near_fast: wp.array[wp.int32], 
 
 
 @wp.func
+def tool_place(i: int, s: int, x_local: wp.array[wp.vec3], pose_from_p: wp.array[wp.vec3],
+               pose_from_q: wp.array[wp.quat], pose_to_p: wp.array[wp.vec3],
+               pose_to_q: wp.array[wp.quat], alpha: float) -> wp.vec3:
+    # Where TOOL particle i of scene s is this substep: its body-frame point at the pose
+    pose = tool_pose_at(s, pose_from_p, pose_from_q, pose_to_p, pose_to_q, alpha)
+    return wp.transform_point(pose, x_local[i])
+
+
+@wp.func
+def moves_fast(p: SceneParams, i: int, xi: wp.vec3, x_built: wp.array[wp.vec3],
+               fast: wp.array[wp.int32]) -> int:
+    # 1: slot i at xi is fast this substep (it was, or it moved more than half the skin
+    # since its scene's lists were built)
+    d = xi - x_built[i]
+    if fast[i] == 1 or wp.dot(d, d) > p.half_skin2:
+        return 1
+    return 0
+
+
+@wp.func
 def slot_keys(
     i: int,
     x: wp.array[wp.vec3],
@@ -274,13 +294,11 @@ def slot_keys(
     xi = x[i]
     if ki == KIND_TOOL:
         # rigid tool: its particle velocity is the finite difference of placements (eqn 4)
-        pose = tool_pose_at(s, pose_from_p, pose_from_q, pose_to_p, pose_to_q, alpha)
-        xn = wp.transform_point(pose, x_local[i])
+        xn = tool_place(i, s, x_local, pose_from_p, pose_from_q, pose_to_p, pose_to_q, alpha)
         v[i] = (xn - xi) * inv_dt
         xi = xn
         x[i] = xn
-    d = xi - x_built[i]
-    if fast[i] == 1 or wp.dot(d, d) > p.half_skin2:
+    if moves_fast(p, i, xi, x_built, fast) == 1:
         fast[i] = 1
         if p.epoch_grid == 1:
             local = i - p.slot_offset
@@ -364,10 +382,8 @@ def mark_if_fast(
     p = params[s]
     xi = x[i]
     if ki == KIND_TOOL:
-        pose = tool_pose_at(s, pose_from_p, pose_from_q, pose_to_p, pose_to_q, alpha)
-        xi = wp.transform_point(pose, x_local[i])
-    d = xi - x_built[i]
-    if fast[i] == 1 or wp.dot(d, d) > p.half_skin2:
+        xi = tool_place(i, s, x_local, pose_from_p, pose_from_q, pose_to_p, pose_to_q, alpha)
+    if moves_fast(p, i, xi, x_built, fast) == 1:
         mark_cells_near(p, xi, near_fast, lane, lanes)
 
 

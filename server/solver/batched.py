@@ -973,8 +973,9 @@ class BatchedSolver:
         # kernels against the serial ones (one lane: same bits; 32 lanes: same physics).
         if requested is None:
             return K.TILE_LANES if self.device.is_cuda else 1
-        if not 1 <= requested <= 1024:
-            raise ValueError(f"tile_lanes must be 1-1024, not {requested}")
+        if not 1 <= requested <= K.TILE_LANES_MAX:
+            raise ValueError(f"tile_lanes must be 1-{K.TILE_LANES_MAX} (a lane per bit of a "
+                             f"32-bit fast-bits word), not {requested}")
         if requested > 1 and not self.device.is_cuda and not wp.config.enable_cpu_blocks:
             raise ValueError("tile_lanes > 1 on CPU needs wp.config.enable_cpu_blocks = True")
         return int(requested)

@@ -514,12 +514,12 @@ def walk_density(
 
 @wp.func
 def fast_bits_density(xi: wp.vec3, p: SceneParams, x: wp.array[wp.vec3],
-                      mass: wp.array[float], fast_bits: wp.array[wp.uint32], w0: int,
-                      w_step: int, start: float) -> float:
-    # Eqn 6 terms of the scene's fast particles in slot order (words w0, w0 + w_step, ...):
-    # self included when this particle is fast.
+                      mass: wp.array[float], fast_bits: wp.array[wp.uint32],
+                      start: float) -> float:
+    # Eqn 6 terms of the scene's fast particles in slot order: self included when this
+    # particle is fast.
     acc = start
-    for w in range(w0, p.bit_words, w_step):
+    for w in range(p.bit_words):
         bits = fast_bits[p.bit_offset + w]
         while bits != wp.uint32(0):
             low = bits & (wp.uint32(0) - bits)
@@ -709,7 +709,7 @@ def particle_density(
             acc = list_density(i, xi, p, x, mass, max_neighbours, nbr, nnbr[i],
                                list_start(i, p, kind, mass, static_rho), fast, mode[1])
         if mode[2] == 1:
-            acc = fast_bits_density(xi, p, x, mass, fast_bits, 0, 1, acc)
+            acc = fast_bits_density(xi, p, x, mass, fast_bits, acc)
     store_density(i, acc * p.c_poly6, mass, rest_density, k_pressure, rho, volume, pressure,
                   x, v, kind, viscosity, k_adhesion, nstate)
 
@@ -1102,6 +1102,7 @@ def forces(
 # kernels take the lane count as an argument: 1 on CPU (Warp's CPU tiles are one lane
 # wide), where a tiled pass is the serial pass in the same order, bit for bit.
 TILE_LANES = 32
+TILE_LANES_MAX = 32  # the fast bits: a lane per bit of a word (live_words)
 # grid_keys on CUDA: threads sharing a fast particle's cell marks, in layouts of up to
 # MARK_LANES_MAX_SLOTS slots (H100: keys 12.0 -> 8.4 us at paper, 2 940 slots, and batch8,
 # 23 520, 1.03x a step; at batch32's 94 080 slots on the launch path 17.3 -> 21.3 us, the
@@ -1111,13 +1112,38 @@ MARK_LANES_MAX_SLOTS = 32768
 
 
 @wp.func
-def walk_row(p: SceneParams, xi: wp.vec3, wb: wp.vec4i, r: int, n_rows: int, r2: float,
+def walk_row(p: SceneParams, xi: wp.vec3, wb: wp.vec4i, r: int, r2: float,
              first: wp.array[wp.int32]) -> wp.vec2i:
-    # Sorted-position range of walk row r (empty past the last row: lanes of a last round).
-    if r >= n_rows:
-        return wp.vec2i(0, 0)
+    # Sorted-position range of walk row r (walk_rows' order)
     ny = wb[1] - wb[0] + 1
     return row_range(p, xi, wb[0] + r % ny, wb[2] + r // ny, r2, first)
+
+
+@wp.func
+def live_words(fast_bits: wp.array[wp.uint32], p: SceneParams, w0: int, lane: int) -> int:
+    # Which of the fast-bits words w0 .. w0 + lanes - 1 have a bit set (bit k: word w0 + k),
+    # the same in every lane: lane k reads word w0 + k, a sum of distinct powers of two
+    # (tile_sum, no carries) ORs them. Lanes <= 32 (BatchedSolver refuses more).
+    w = w0 + lane
+    flag = int(0)
+    if w < p.bit_words:
+        if fast_bits[p.bit_offset + w] != wp.uint32(0):
+            flag = 1 << lane
+    return wp.tile_sum(wp.tile(flag))[0]
+
+
+@wp.func
+def lowest_bit(bits: wp.uint32) -> int:
+    # Index of the lowest set bit of a non-zero word
+    return wp.bit_count((bits & (wp.uint32(0) - bits)) - wp.uint32(1))
+
+
+@wp.func
+def word_bit(word: wp.uint32, b: int) -> int:
+    # 1: bit b (< 32, or 0 beyond) of word is set
+    if b < 32 and ((word >> wp.uint32(b)) & wp.uint32(1)) != wp.uint32(0):
+        return 1
+    return 0
 
 
 @wp.kernel
@@ -1150,11 +1176,13 @@ def density_pressure_tiled(
     k_adhesion: wp.array[float],
     nstate: wp.array[NeighbourState],
 ):
-    # density_pressure with a block of lanes per particle: lanes share the list entries, or
-    # the rows of a grid walk; tile_sum (a fixed shuffle tree, no atomics) reduces. An epoch
-    # records the list in the serial walk order: each lane counts its row's entries, an
-    # inclusive scan over the lanes gives where its row starts, a second pass writes them.
-    # Every branch depends on the particle only, so all lanes of a block take it together.
+    # density_pressure with a block of lanes per particle: lanes share the list entries,
+    # each row of a grid walk (a candidate a lane), and each fast-bits word (a bit a lane);
+    # tile_sum (a fixed shuffle tree, no atomics) reduces. An epoch records the list in the
+    # serial walk order: an inclusive scan over a round's lanes places its entries. Every
+    # branch and loop bound depends on the particle only, so all lanes take it together.
+    # On the GPU a lane's serial chain of dependent loads is the pass's tail: a lane that
+    # walked a whole row, or a whole word of the tool's fast bits, set the kernel's time.
     t, lane = wp.tid()
     i = order[t]
     if kind[i] == KIND_EMPTY:
@@ -1184,36 +1212,32 @@ def density_pressure_tiled(
         if rebuild == 1 and kind[i] == KIND_WALL:
             is_wall = 1
         static_sum = float(0.0)
-        count = int(0)  # list entries of the rows before this round, all lanes agree
-        for r0 in range(0, n_rows, lanes):
-            rng = walk_row(p, xi, wb, r0 + lane, n_rows, r2_walk, first)
-            mine = int(0)
-            for q in range(rng[0], rng[1]):
-                j = order[q]
-                if skip == 0 or fast[j] == 0:
-                    d = xi - x[j]
-                    r2 = wp.dot(d, d)
-                    static_pair = is_wall == 1 and kind[j] == KIND_WALL
-                    if r2 < p.h2:  # self included, in walk order as the serial pass
-                        w = p.h2 - r2
-                        c = mass[j] * w * w * w
-                        acc += c
-                        if static_pair:
-                            static_sum += c
-                    if r2 < p.r2_list and j != i and not static_pair:
-                        mine += 1
-            if rebuild == 1:
-                at = count + wp.untile(wp.tile_scan_inclusive(wp.tile(mine))) - mine
-                if mine > 0:
-                    for q in range(rng[0], rng[1]):
-                        j = order[q]
-                        if j != i and not (is_wall == 1 and kind[j] == KIND_WALL):
-                            d = xi - x[j]
-                            if wp.dot(d, d) < p.r2_list:
-                                if at < max_neighbours:
-                                    nbr[base + at] = j - p.slot_offset
-                                at += 1
-                count += wp.tile_sum(wp.tile(mine))[0]
+        count = int(0)  # list entries before this round, all lanes agree
+        for r in range(n_rows):
+            rng = walk_row(p, xi, wb, r, r2_walk, first)
+            for q0 in range(rng[0], rng[1], lanes):
+                q = q0 + lane
+                hit = int(0)
+                j = int(0)
+                if q < rng[1]:
+                    j = order[q]
+                    if skip == 0 or fast[j] == 0:
+                        d = xi - x[j]
+                        r2 = wp.dot(d, d)
+                        static_pair = is_wall == 1 and kind[j] == KIND_WALL
+                        if r2 < p.h2:  # self included, in walk order as the serial pass
+                            w = p.h2 - r2
+                            c = mass[j] * w * w * w
+                            acc += c
+                            if static_pair:
+                                static_sum += c
+                        if r2 < p.r2_list and j != i and not static_pair:
+                            hit = 1
+                if rebuild == 1:
+                    at = count + wp.untile(wp.tile_scan_inclusive(wp.tile(hit))) - hit
+                    if hit == 1 and at < max_neighbours:
+                        nbr[base + at] = j - p.slot_offset
+                    count += wp.tile_sum(wp.tile(hit))[0]
         if rebuild == 1:
             static_total = wp.tile_sum(wp.tile(static_sum))
             if lane == 0:
@@ -1231,7 +1255,19 @@ def density_pressure_tiled(
             if near == 0 or fast[j] == 0:
                 acc += list_poly6(p, xi, x, mass, j)
     if mode[2] == 1:
-        acc = fast_bits_density(xi, p, x, mass, fast_bits, lane, lanes, acc)
+        # the fast particles in slot order (fast_bits_density): the words with bits set,
+        # a bit a lane
+        for w0 in range(0, p.bit_words, lanes):
+            live = wp.uint32(live_words(fast_bits, p, w0, lane))
+            while live != wp.uint32(0):
+                m = lowest_bit(live)
+                live = live & (live - wp.uint32(1))
+                wi = w0 + m
+                word = fast_bits[p.bit_offset + wi]
+                for b0 in range(0, 32, lanes):
+                    b = b0 + lane
+                    if word_bit(word, b) == 1:
+                        acc += list_poly6(p, xi, x, mass, p.slot_offset + wi * 32 + b)
     total = wp.tile_sum(wp.tile(acc))
     if lane == 0:
         store_density(i, total[0] * p.c_poly6, mass, rest_density, k_pressure, rho, volume,
@@ -1274,10 +1310,10 @@ def forces_tiled(
     flags: wp.array[wp.int32],
     nstate: wp.array[NeighbourState],
 ):
-    # forces with a block of lanes per particle: lanes take list entries in rounds, or the
-    # rows of a grid walk; a round's active bonds are placed in visit order by an inclusive
-    # scan (a walk re-checks only the bond rule of its row in a second pass), so bond lists
-    # match the serial pass; force by tile_sum.
+    # forces with a block of lanes per particle: lanes take list entries in rounds, each
+    # row of a grid walk a candidate a lane, each fast-bits word a bit a lane; a round's
+    # active bonds are placed in visit order by an inclusive scan, so bond lists match the
+    # serial pass; force by tile_sum.
     t, lane = wp.tid()
     i = order[t]
     ki = kind[i]
@@ -1340,73 +1376,49 @@ def forces_tiled(
             r2_walk = p.r2_fast_s
         wb = walk_bounds(p, xi, r_walk)
         n_rows = walk_rows(wb)
-        for r0 in range(0, n_rows, lanes):
-            rng = walk_row(p, xi, wb, r0 + lane, n_rows, r2_walk, first)
-            mine = int(0)
-            # bit k: the row's k-th candidate bonded, so that the pass writing the bonds in
-            # visit order runs no second bond search for the first 64 candidates of a row
-            # (more only under strong compression: those are re-checked)
-            seen = wp.uint64(0)
-            for q in range(rng[0], rng[1]):
-                j = order[q]
-                if j != i and (skip == 0 or fast[j] == 0):
-                    df, touch, on = pair_terms(i, j, ki, xi, vi, pi, mui, kai, local_i, p, nstate,
-                                               max_bonds, bonds_prev, nbonds_prev, -1)
-                    f += df
-                    touching = touching | touch
-                    mine += on
-                    if on == 1 and q - rng[0] < 64:
-                        seen = seen | (wp.uint64(1) << wp.uint64(q - rng[0]))
-            at = nb + wp.untile(wp.tile_scan_inclusive(wp.tile(mine))) - mine
-            if mine > 0:
-                for q in range(rng[0], rng[1]):
+        for r in range(n_rows):
+            rng = walk_row(p, xi, wb, r, r2_walk, first)
+            for q0 in range(rng[0], rng[1], lanes):
+                q = q0 + lane
+                on = int(0)
+                j = int(0)
+                if q < rng[1]:
                     j = order[q]
-                    bonded = int(0)
-                    if q - rng[0] < 64:
-                        if ((seen >> wp.uint64(q - rng[0])) & wp.uint64(1)) != wp.uint64(0):
-                            bonded = 1
-                    elif j != i and (skip == 0 or fast[j] == 0):
-                        kj = kind[j]
-                        d = xi - x[j]
-                        r2 = wp.dot(d, d)
-                        if pair_interacts(ki, kj, r2, p) == 1:
-                            bonded = pair_bonded(i, j, ki, kj, wp.sqrt(r2), local_i, p,
-                                                 max_bonds, bonds_prev, nbonds_prev, -1)
-                    if bonded == 1:
-                        if at < max_bonds:
-                            bonds_next[base + at] = j - p.slot_offset
-                        at += 1
-            nb += wp.tile_sum(wp.tile(mine))[0]
+                    if j != i and (skip == 0 or fast[j] == 0):
+                        df, touch, on_q = pair_terms(i, j, ki, xi, vi, pi, mui, kai, local_i,
+                                                     p, nstate, max_bonds, bonds_prev,
+                                                     nbonds_prev, -1)
+                        f += df
+                        touching = touching | touch
+                        on = on_q
+                at = nb + wp.untile(wp.tile_scan_inclusive(wp.tile(on))) - on
+                if on == 1 and at < max_bonds:
+                    bonds_next[base + at] = j - p.slot_offset
+                nb += wp.tile_sum(wp.tile(on))[0]
     if mode[2] == 1:
-        # the fast particles in slot order, a word of bits per lane and round; a lane
-        # remembers (held) which of its word's particles bonded, then writes them in scan order
+        # the fast particles in slot order: the words with bits set, a bit a lane
         for w0 in range(0, p.bit_words, lanes):
-            w = w0 + lane
-            word = wp.uint32(0)
-            if w < p.bit_words:
+            live = wp.uint32(live_words(fast_bits, p, w0, lane))
+            while live != wp.uint32(0):
+                m = lowest_bit(live)
+                live = live & (live - wp.uint32(1))
+                w = w0 + m
                 word = fast_bits[p.bit_offset + w]
-            bits = word
-            held = wp.uint32(0)
-            mine = int(0)
-            while bits != wp.uint32(0):
-                low = bits & (wp.uint32(0) - bits)
-                bits = bits ^ low
-                j = fast_slot(p, w, low)
-                df, touch, on = pair_terms(i, j, ki, xi, vi, pi, mui, kai, local_i, p, nstate,
-                                           max_bonds, bonds_prev, nbonds_prev, -1)
-                f += df
-                touching = touching | touch
-                mine += on
-                if on == 1:
-                    held = held | low
-            at = nb + wp.untile(wp.tile_scan_inclusive(wp.tile(mine))) - mine
-            while held != wp.uint32(0):
-                low = held & (wp.uint32(0) - held)
-                held = held ^ low
-                if at < max_bonds:
-                    bonds_next[base + at] = fast_slot(p, w, low) - p.slot_offset
-                at += 1
-            nb += wp.tile_sum(wp.tile(mine))[0]
+                for b0 in range(0, 32, lanes):
+                    b = b0 + lane
+                    on = int(0)
+                    j = p.slot_offset + w * 32 + b
+                    if word_bit(word, b) == 1:
+                        df, touch, on_b = pair_terms(i, j, ki, xi, vi, pi, mui, kai, local_i,
+                                                     p, nstate, max_bonds, bonds_prev,
+                                                     nbonds_prev, -1)
+                        f += df
+                        touching = touching | touch
+                        on = on_b
+                    at = nb + wp.untile(wp.tile_scan_inclusive(wp.tile(on))) - on
+                    if on == 1 and at < max_bonds:
+                        bonds_next[base + at] = j - p.slot_offset
+                    nb += wp.tile_sum(wp.tile(on))[0]
     f_total = wp.tile_sum(wp.tile(f, preserve_type=True))[0]
     touch_total = wp.tile_sum(wp.tile(touching))[0]
     if lane == 0:
@@ -1416,7 +1428,6 @@ def forces_tiled(
             nb = max_bonds
         store_forces(i, ki, s, p, f_total, touch_total, nb, dropped, mass, rho, nbonds_next,
                      overflow, s, accel, tool_force, flags)
-
 
 
 @wp.func

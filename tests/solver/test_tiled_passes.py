@@ -26,7 +26,20 @@ from fillsim.server.solver.builders import (
 STEPS = 30
 
 
-def _run(device: str, tiled: bool, steps: int, lanes: int | None = None):
+def _lists(solver: BatchedSolver) -> tuple[list[tuple], list[tuple]]:
+    # Each slot's bond list and neighbour list (entries with their bond bits), in the order
+    # the passes wrote them: what the next substeps search and visit.
+    a = solver._arrays
+    nb = a["nb0"].numpy() & 0xFFFF
+    bonds = a["bonds0"].numpy().reshape(len(nb), -1)
+    nn = np.minimum(a["nnbr"].numpy(), solver.max_neighbours)
+    nbr = a["nbr"].numpy().reshape(len(nn), -1)
+    return ([tuple(bonds[i, :nb[i]]) for i in range(len(nb))],
+            [tuple(nbr[i, :nn[i]]) for i in range(len(nn))])
+
+
+def _run(device: str, tiled: bool, steps: int, lanes: int | None = None,
+         lists: list | None = None):
     spec, geo = paper_scene()
     solver = BatchedSolver(dt=4e-5, substeps=2, device=device, tiled=tiled, tile_lanes=lanes)
     sid = solver.add_scene(spec)
@@ -37,6 +50,8 @@ def _run(device: str, tiled: bool, steps: int, lanes: int | None = None):
         solver.set_tool_pose(sid, paper_tool_path(geo, k, period=60), (0.0, 0.0, 0.0, 1.0))
         solver.step()
         states.append(solver.read()[sid])
+        if lists is not None:
+            lists.append(_lists(solver))
     return states, spec.h
 
 
@@ -69,15 +84,24 @@ def test_tiled_passes_with_32_lanes_on_cpu_blocks_match_serial(device: str,
         return  # on CUDA the test above already runs 32 lanes
     was = wp.config.enable_cpu_blocks
     wp.config.enable_cpu_blocks = True
+    serial_lists: list = []
+    tiled_lists: list = []
     try:
-        serial, h = _run(device, tiled=False, steps=STEPS)
-        tiled, _ = _run(device, tiled=True, steps=STEPS, lanes=32)
+        serial, h = _run(device, tiled=False, steps=STEPS, lists=serial_lists)
+        tiled, _ = _run(device, tiled=True, steps=STEPS, lanes=32, lists=tiled_lists)
     finally:
         wp.config.enable_cpu_blocks = was
     differs = any(not np.array_equal(a.positions, b.positions)
                   for a, b in zip(serial, tiled, strict=True))
     assert differs  # 32 lanes really reduced in another order
     agree_to_rounding(serial, tiled, h)
+    # Distances are computed pair by pair, the same in any lane split, so which pairs are
+    # listed and bonded does not drift here: every list, in the serial visit order (a
+    # lane's share, the scans that place entries, the fast bits a bit a lane).
+    assert any(len(b) > 0 for b in serial_lists[-1][0])  # bonds to compare
+    for k, (a, b) in enumerate(zip(serial_lists, tiled_lists, strict=True)):
+        assert a[0] == b[0], f"bond lists differ after step {k}"
+        assert a[1] == b[1], f"neighbour lists differ after step {k}"
 
 
 def test_tiled_passes_match_serial_under_strong_compression(device: str) -> None:

@@ -62,8 +62,10 @@ def test_tiled_passes_match_serial(device: str, epoch_grid: bool, monkeypatch,
     # bits) and a large scene's (current grid), which the paper scene takes below 2 940
     if not epoch_grid:
         monkeypatch.setattr(batched, "EPOCH_GRID_MAX_SLOTS", 1000)
-    serial, h = _run(device, tiled=False, steps=STEPS)
-    tiled, _ = _run(device, tiled=True, steps=STEPS)
+    serial_lists: list = []
+    tiled_lists: list = []
+    serial, h = _run(device, tiled=False, steps=STEPS, lists=serial_lists)
+    tiled, _ = _run(device, tiled=True, steps=STEPS, lists=tiled_lists)
     end = serial[-1]
     assert np.linalg.norm(end.tool_force) > 0.0  # the tool is in the material
     assert end.bonded.any() and end.touching_wall.any()
@@ -74,6 +76,17 @@ def test_tiled_passes_match_serial(device: str, epoch_grid: bool, monkeypatch,
                 assert np.array_equal(getattr(a, name), getattr(b, name)), name
         return
     agree_to_rounding(serial, tiled, h)
+    _same_lists(serial_lists, tiled_lists)
+
+
+def _same_lists(serial_lists: list, tiled_lists: list) -> None:
+    # Distances are computed pair by pair, the same in any lane split, so which pairs are
+    # listed and bonded does not drift: every list, in the serial visit order (a lane's
+    # share, the scans that place entries, the fast bits a bit a lane).
+    assert any(len(b) > 0 for b in serial_lists[-1][0])  # bonds to compare
+    for k, (a, b) in enumerate(zip(serial_lists, tiled_lists, strict=True)):
+        assert a[0] == b[0], f"bond lists differ after step {k}"
+        assert a[1] == b[1], f"neighbour lists differ after step {k}"
 
 
 def test_tiled_passes_with_32_lanes_on_cpu_blocks_match_serial(device: str,
@@ -95,13 +108,7 @@ def test_tiled_passes_with_32_lanes_on_cpu_blocks_match_serial(device: str,
                   for a, b in zip(serial, tiled, strict=True))
     assert differs  # 32 lanes really reduced in another order
     agree_to_rounding(serial, tiled, h)
-    # Distances are computed pair by pair, the same in any lane split, so which pairs are
-    # listed and bonded does not drift here: every list, in the serial visit order (a
-    # lane's share, the scans that place entries, the fast bits a bit a lane).
-    assert any(len(b) > 0 for b in serial_lists[-1][0])  # bonds to compare
-    for k, (a, b) in enumerate(zip(serial_lists, tiled_lists, strict=True)):
-        assert a[0] == b[0], f"bond lists differ after step {k}"
-        assert a[1] == b[1], f"neighbour lists differ after step {k}"
+    _same_lists(serial_lists, tiled_lists)
 
 
 def test_tiled_passes_match_serial_under_strong_compression(device: str) -> None:

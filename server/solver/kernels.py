@@ -1112,23 +1112,35 @@ MARK_LANES_MAX_SLOTS = 32768
 
 
 @wp.func
-def walk_row(p: SceneParams, xi: wp.vec3, wb: wp.vec4i, r: int, r2: float,
+def walk_row(p: SceneParams, xi: wp.vec3, wb: wp.vec4i, r: int, n_rows: int, r2: float,
              first: wp.array[wp.int32]) -> wp.vec2i:
-    # Sorted-position range of walk row r (walk_rows' order)
+    # Sorted-position range of walk row r (empty past the last row: lanes of a last round).
+    if r >= n_rows:
+        return wp.vec2i(0, 0)
     ny = wb[1] - wb[0] + 1
     return row_range(p, xi, wb[0] + r % ny, wb[2] + r // ny, r2, first)
 
 
 @wp.func
-def live_words(fast_bits: wp.array[wp.uint32], p: SceneParams, w0: int, lane: int) -> int:
+def lane_place(on: int, lane: int) -> wp.vec2i:
+    # (how many lanes below this one are on, how many are on) in a round: a tile_sum of
+    # one bit a lane (a warp's shuffles; no carries, distinct bits) instead of a scan
+    # through shared memory and a second reduction. Lanes <= 32.
+    mask = wp.tile_sum(wp.tile(wp.uint32(on) << wp.uint32(lane)))[0]
+    below = mask & ((wp.uint32(1) << wp.uint32(lane)) - wp.uint32(1))
+    return wp.vec2i(wp.bit_count(below), wp.bit_count(mask))
+
+
+@wp.func
+def live_words(fast_bits: wp.array[wp.uint32], p: SceneParams, w0: int, lane: int) -> wp.uint32:
     # Which of the fast-bits words w0 .. w0 + lanes - 1 have a bit set (bit k: word w0 + k),
     # the same in every lane: lane k reads word w0 + k, a sum of distinct powers of two
     # (tile_sum, no carries) ORs them. Lanes <= 32 (BatchedSolver refuses more).
     w = w0 + lane
-    flag = int(0)
+    flag = wp.uint32(0)
     if w < p.bit_words:
         if fast_bits[p.bit_offset + w] != wp.uint32(0):
-            flag = 1 << lane
+            flag = wp.uint32(1) << wp.uint32(lane)
     return wp.tile_sum(wp.tile(flag))[0]
 
 
@@ -1212,32 +1224,36 @@ def density_pressure_tiled(
         if rebuild == 1 and kind[i] == KIND_WALL:
             is_wall = 1
         static_sum = float(0.0)
-        count = int(0)  # list entries before this round, all lanes agree
-        for r in range(n_rows):
-            rng = walk_row(p, xi, wb, r, r2_walk, first)
-            for q0 in range(rng[0], rng[1], lanes):
-                q = q0 + lane
-                hit = int(0)
-                j = int(0)
-                if q < rng[1]:
-                    j = order[q]
-                    if skip == 0 or fast[j] == 0:
-                        d = xi - x[j]
-                        r2 = wp.dot(d, d)
-                        static_pair = is_wall == 1 and kind[j] == KIND_WALL
-                        if r2 < p.h2:  # self included, in walk order as the serial pass
-                            w = p.h2 - r2
-                            c = mass[j] * w * w * w
-                            acc += c
-                            if static_pair:
-                                static_sum += c
-                        if r2 < p.r2_list and j != i and not static_pair:
-                            hit = 1
-                if rebuild == 1:
-                    at = count + wp.untile(wp.tile_scan_inclusive(wp.tile(hit))) - hit
-                    if hit == 1 and at < max_neighbours:
-                        nbr[base + at] = j - p.slot_offset
-                    count += wp.tile_sum(wp.tile(hit))[0]
+        count = int(0)  # list entries of the rows before this round, all lanes agree
+        for r0 in range(0, n_rows, lanes):
+            rng = walk_row(p, xi, wb, r0 + lane, n_rows, r2_walk, first)
+            mine = int(0)
+            for q in range(rng[0], rng[1]):
+                j = order[q]
+                if skip == 0 or fast[j] == 0:
+                    d = xi - x[j]
+                    r2 = wp.dot(d, d)
+                    static_pair = is_wall == 1 and kind[j] == KIND_WALL
+                    if r2 < p.h2:  # self included, in walk order as the serial pass
+                        w = p.h2 - r2
+                        c = mass[j] * w * w * w
+                        acc += c
+                        if static_pair:
+                            static_sum += c
+                    if r2 < p.r2_list and j != i and not static_pair:
+                        mine += 1
+            if rebuild == 1:
+                at = count + wp.untile(wp.tile_scan_inclusive(wp.tile(mine))) - mine
+                if mine > 0:
+                    for q in range(rng[0], rng[1]):
+                        j = order[q]
+                        if j != i and not (is_wall == 1 and kind[j] == KIND_WALL):
+                            d = xi - x[j]
+                            if wp.dot(d, d) < p.r2_list:
+                                if at < max_neighbours:
+                                    nbr[base + at] = j - p.slot_offset
+                                at += 1
+                count += wp.tile_sum(wp.tile(mine))[0]
         if rebuild == 1:
             static_total = wp.tile_sum(wp.tile(static_sum))
             if lane == 0:
@@ -1258,7 +1274,7 @@ def density_pressure_tiled(
         # the fast particles in slot order (fast_bits_density): the words with bits set,
         # a bit a lane
         for w0 in range(0, p.bit_words, lanes):
-            live = wp.uint32(live_words(fast_bits, p, w0, lane))
+            live = live_words(fast_bits, p, w0, lane)
             while live != wp.uint32(0):
                 m = lowest_bit(live)
                 live = live & (live - wp.uint32(1))
@@ -1355,12 +1371,13 @@ def forces_tiled(
                 f += df
                 touching = touching | touch
                 on = on_k
-            at = nb + wp.untile(wp.tile_scan_inclusive(wp.tile(on))) - on
+            place = lane_place(on, lane)
+            at = nb + place[0]
             if k < count and (near == 0 or fast[j] == 0):
                 update_entry(nbr, nbase + k, e, on == 1 and at < max_bonds)
             if on == 1 and at < max_bonds:
                 bonds_next[base + at] = j - p.slot_offset
-            nb += wp.tile_sum(wp.tile(on))[0]
+            nb += place[1]
         if lane == 0:
             list_bonds[i] = 1
     else:
@@ -1376,29 +1393,47 @@ def forces_tiled(
             r2_walk = p.r2_fast_s
         wb = walk_bounds(p, xi, r_walk)
         n_rows = walk_rows(wb)
-        for r in range(n_rows):
-            rng = walk_row(p, xi, wb, r, r2_walk, first)
-            for q0 in range(rng[0], rng[1], lanes):
-                q = q0 + lane
-                on = int(0)
-                j = int(0)
-                if q < rng[1]:
+        for r0 in range(0, n_rows, lanes):
+            rng = walk_row(p, xi, wb, r0 + lane, n_rows, r2_walk, first)
+            mine = int(0)
+            # bit k: the row's k-th candidate bonded, so that the pass writing the bonds in
+            # visit order runs no second bond search for the first 64 candidates of a row
+            # (more only under strong compression: those are re-checked)
+            seen = wp.uint64(0)
+            for q in range(rng[0], rng[1]):
+                j = order[q]
+                if j != i and (skip == 0 or fast[j] == 0):
+                    df, touch, on = pair_terms(i, j, ki, xi, vi, pi, mui, kai, local_i, p, nstate,
+                                               max_bonds, bonds_prev, nbonds_prev, -1)
+                    f += df
+                    touching = touching | touch
+                    mine += on
+                    if on == 1 and q - rng[0] < 64:
+                        seen = seen | (wp.uint64(1) << wp.uint64(q - rng[0]))
+            at = nb + wp.untile(wp.tile_scan_inclusive(wp.tile(mine))) - mine
+            if mine > 0:
+                for q in range(rng[0], rng[1]):
                     j = order[q]
-                    if j != i and (skip == 0 or fast[j] == 0):
-                        df, touch, on_q = pair_terms(i, j, ki, xi, vi, pi, mui, kai, local_i,
-                                                     p, nstate, max_bonds, bonds_prev,
-                                                     nbonds_prev, -1)
-                        f += df
-                        touching = touching | touch
-                        on = on_q
-                at = nb + wp.untile(wp.tile_scan_inclusive(wp.tile(on))) - on
-                if on == 1 and at < max_bonds:
-                    bonds_next[base + at] = j - p.slot_offset
-                nb += wp.tile_sum(wp.tile(on))[0]
+                    bonded = int(0)
+                    if q - rng[0] < 64:
+                        if ((seen >> wp.uint64(q - rng[0])) & wp.uint64(1)) != wp.uint64(0):
+                            bonded = 1
+                    elif j != i and (skip == 0 or fast[j] == 0):
+                        kj = kind[j]
+                        d = xi - x[j]
+                        r2 = wp.dot(d, d)
+                        if pair_interacts(ki, kj, r2, p) == 1:
+                            bonded = pair_bonded(i, j, ki, kj, wp.sqrt(r2), local_i, p,
+                                                 max_bonds, bonds_prev, nbonds_prev, -1)
+                    if bonded == 1:
+                        if at < max_bonds:
+                            bonds_next[base + at] = j - p.slot_offset
+                        at += 1
+            nb += wp.tile_sum(wp.tile(mine))[0]
     if mode[2] == 1:
         # the fast particles in slot order: the words with bits set, a bit a lane
         for w0 in range(0, p.bit_words, lanes):
-            live = wp.uint32(live_words(fast_bits, p, w0, lane))
+            live = live_words(fast_bits, p, w0, lane)
             while live != wp.uint32(0):
                 m = lowest_bit(live)
                 live = live & (live - wp.uint32(1))
@@ -1415,10 +1450,11 @@ def forces_tiled(
                         f += df
                         touching = touching | touch
                         on = on_b
-                    at = nb + wp.untile(wp.tile_scan_inclusive(wp.tile(on))) - on
+                    place = lane_place(on, lane)
+                    at = nb + place[0]
                     if on == 1 and at < max_bonds:
                         bonds_next[base + at] = j - p.slot_offset
-                    nb += wp.tile_sum(wp.tile(on))[0]
+                    nb += place[1]
     f_total = wp.tile_sum(wp.tile(f, preserve_type=True))[0]
     touch_total = wp.tile_sum(wp.tile(touching))[0]
     if lane == 0:

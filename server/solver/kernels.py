@@ -514,12 +514,12 @@ def walk_density(
 
 @wp.func
 def fast_bits_density(xi: wp.vec3, p: SceneParams, x: wp.array[wp.vec3],
-                      mass: wp.array[float], fast_bits: wp.array[wp.uint32],
-                      start: float) -> float:
-    # Eqn 6 terms of the scene's fast particles in slot order: self included when this
-    # particle is fast.
+                      mass: wp.array[float], fast_bits: wp.array[wp.uint32], w0: int,
+                      w_step: int, start: float) -> float:
+    # Eqn 6 terms of the scene's fast particles in slot order (words w0, w0 + w_step, ...):
+    # self included when this particle is fast.
     acc = start
-    for w in range(p.bit_words):
+    for w in range(w0, p.bit_words, w_step):
         bits = fast_bits[p.bit_offset + w]
         while bits != wp.uint32(0):
             low = bits & (wp.uint32(0) - bits)
@@ -709,7 +709,7 @@ def particle_density(
             acc = list_density(i, xi, p, x, mass, max_neighbours, nbr, nnbr[i],
                                list_start(i, p, kind, mass, static_rho), fast, mode[1])
         if mode[2] == 1:
-            acc = fast_bits_density(xi, p, x, mass, fast_bits, acc)
+            acc = fast_bits_density(xi, p, x, mass, fast_bits, 0, 1, acc)
     store_density(i, acc * p.c_poly6, mass, rest_density, k_pressure, rho, volume, pressure,
                   x, v, kind, viscosity, k_adhesion, nstate)
 
@@ -1102,7 +1102,7 @@ def forces(
 # kernels take the lane count as an argument: 1 on CPU (Warp's CPU tiles are one lane
 # wide), where a tiled pass is the serial pass in the same order, bit for bit.
 TILE_LANES = 32
-TILE_LANES_MAX = 32  # the fast bits: a lane per bit of a word (live_words)
+TILE_LANES_MAX = 32  # lane_place: a bit a lane in a 32-bit word
 # grid_keys on CUDA: threads sharing a fast particle's cell marks, in layouts of up to
 # MARK_LANES_MAX_SLOTS slots (H100: keys 12.0 -> 8.4 us at paper, 2 940 slots, and batch8,
 # 23 520, 1.03x a step; at batch32's 94 080 slots on the launch path 17.3 -> 21.3 us, the
@@ -1123,39 +1123,13 @@ def walk_row(p: SceneParams, xi: wp.vec3, wb: wp.vec4i, r: int, n_rows: int, r2:
 
 @wp.func
 def lane_place(on: int, lane: int) -> wp.vec2i:
-    # (how many lanes below this one are on, how many are on) in a round: a tile_sum of
-    # one bit a lane (a warp's shuffles; no carries, distinct bits) instead of a scan
-    # through shared memory and a second reduction. Lanes <= 32.
+    # (how many lanes below this one are on, how many are on) in a round: one tile_sum of
+    # a bit a lane (a warp's shuffles; distinct bits, no carries) instead of a scan
+    # through shared memory and a second reduction (H200: 1.17x a paper step where the
+    # fast bits took rounds of them). Lanes <= 32.
     mask = wp.tile_sum(wp.tile(wp.uint32(on) << wp.uint32(lane)))[0]
     below = mask & ((wp.uint32(1) << wp.uint32(lane)) - wp.uint32(1))
     return wp.vec2i(wp.bit_count(below), wp.bit_count(mask))
-
-
-@wp.func
-def live_words(fast_bits: wp.array[wp.uint32], p: SceneParams, w0: int, lane: int) -> wp.uint32:
-    # Which of the fast-bits words w0 .. w0 + lanes - 1 have a bit set (bit k: word w0 + k),
-    # the same in every lane: lane k reads word w0 + k, a sum of distinct powers of two
-    # (tile_sum, no carries) ORs them. Lanes <= 32 (BatchedSolver refuses more).
-    w = w0 + lane
-    flag = wp.uint32(0)
-    if w < p.bit_words:
-        if fast_bits[p.bit_offset + w] != wp.uint32(0):
-            flag = wp.uint32(1) << wp.uint32(lane)
-    return wp.tile_sum(wp.tile(flag))[0]
-
-
-@wp.func
-def lowest_bit(bits: wp.uint32) -> int:
-    # Index of the lowest set bit of a non-zero word
-    return wp.bit_count((bits & (wp.uint32(0) - bits)) - wp.uint32(1))
-
-
-@wp.func
-def word_bit(word: wp.uint32, b: int) -> int:
-    # 1: bit b (< 32, or 0 beyond) of word is set
-    if b < 32 and ((word >> wp.uint32(b)) & wp.uint32(1)) != wp.uint32(0):
-        return 1
-    return 0
 
 
 @wp.kernel
@@ -1188,13 +1162,11 @@ def density_pressure_tiled(
     k_adhesion: wp.array[float],
     nstate: wp.array[NeighbourState],
 ):
-    # density_pressure with a block of lanes per particle: lanes share the list entries,
-    # each row of a grid walk (a candidate a lane), and each fast-bits word (a bit a lane);
-    # tile_sum (a fixed shuffle tree, no atomics) reduces. An epoch records the list in the
-    # serial walk order: an inclusive scan over a round's lanes places its entries. Every
-    # branch and loop bound depends on the particle only, so all lanes take it together.
-    # On the GPU a lane's serial chain of dependent loads is the pass's tail: a lane that
-    # walked a whole row, or a whole word of the tool's fast bits, set the kernel's time.
+    # density_pressure with a block of lanes per particle: lanes share the list entries, or
+    # the rows of a grid walk; tile_sum (a fixed shuffle tree, no atomics) reduces. An epoch
+    # records the list in the serial walk order: each lane counts its row's entries, an
+    # inclusive scan over the lanes gives where its row starts, a second pass writes them.
+    # Every branch depends on the particle only, so all lanes of a block take it together.
     t, lane = wp.tid()
     i = order[t]
     if kind[i] == KIND_EMPTY:
@@ -1271,19 +1243,7 @@ def density_pressure_tiled(
             if near == 0 or fast[j] == 0:
                 acc += list_poly6(p, xi, x, mass, j)
     if mode[2] == 1:
-        # the fast particles in slot order (fast_bits_density): the words with bits set,
-        # a bit a lane
-        for w0 in range(0, p.bit_words, lanes):
-            live = live_words(fast_bits, p, w0, lane)
-            while live != wp.uint32(0):
-                m = lowest_bit(live)
-                live = live & (live - wp.uint32(1))
-                wi = w0 + m
-                word = fast_bits[p.bit_offset + wi]
-                for b0 in range(0, 32, lanes):
-                    b = b0 + lane
-                    if word_bit(word, b) == 1:
-                        acc += list_poly6(p, xi, x, mass, p.slot_offset + wi * 32 + b)
+        acc = fast_bits_density(xi, p, x, mass, fast_bits, lane, lanes, acc)
     total = wp.tile_sum(wp.tile(acc))
     if lane == 0:
         store_density(i, total[0] * p.c_poly6, mass, rest_density, k_pressure, rho, volume,
@@ -1326,10 +1286,10 @@ def forces_tiled(
     flags: wp.array[wp.int32],
     nstate: wp.array[NeighbourState],
 ):
-    # forces with a block of lanes per particle: lanes take list entries in rounds, each
-    # row of a grid walk a candidate a lane, each fast-bits word a bit a lane; a round's
-    # active bonds are placed in visit order by an inclusive scan, so bond lists match the
-    # serial pass; force by tile_sum.
+    # forces with a block of lanes per particle: lanes take list entries in rounds, or the
+    # rows of a grid walk; a round's active bonds are placed in visit order by an inclusive
+    # scan (a walk re-checks only the bond rule of its row in a second pass), so bond lists
+    # match the serial pass; force by tile_sum.
     t, lane = wp.tid()
     i = order[t]
     ki = kind[i]
@@ -1431,30 +1391,35 @@ def forces_tiled(
                         at += 1
             nb += wp.tile_sum(wp.tile(mine))[0]
     if mode[2] == 1:
-        # the fast particles in slot order: the words with bits set, a bit a lane
+        # the fast particles in slot order, a word of bits per lane and round; a lane
+        # remembers (held) which of its word's particles bonded, then writes them in scan order
         for w0 in range(0, p.bit_words, lanes):
-            live = live_words(fast_bits, p, w0, lane)
-            while live != wp.uint32(0):
-                m = lowest_bit(live)
-                live = live & (live - wp.uint32(1))
-                w = w0 + m
+            w = w0 + lane
+            word = wp.uint32(0)
+            if w < p.bit_words:
                 word = fast_bits[p.bit_offset + w]
-                for b0 in range(0, 32, lanes):
-                    b = b0 + lane
-                    on = int(0)
-                    j = p.slot_offset + w * 32 + b
-                    if word_bit(word, b) == 1:
-                        df, touch, on_b = pair_terms(i, j, ki, xi, vi, pi, mui, kai, local_i,
-                                                     p, nstate, max_bonds, bonds_prev,
-                                                     nbonds_prev, -1)
-                        f += df
-                        touching = touching | touch
-                        on = on_b
-                    place = lane_place(on, lane)
-                    at = nb + place[0]
-                    if on == 1 and at < max_bonds:
-                        bonds_next[base + at] = j - p.slot_offset
-                    nb += place[1]
+            bits = word
+            held = wp.uint32(0)
+            mine = int(0)
+            while bits != wp.uint32(0):
+                low = bits & (wp.uint32(0) - bits)
+                bits = bits ^ low
+                j = fast_slot(p, w, low)
+                df, touch, on = pair_terms(i, j, ki, xi, vi, pi, mui, kai, local_i, p, nstate,
+                                           max_bonds, bonds_prev, nbonds_prev, -1)
+                f += df
+                touching = touching | touch
+                mine += on
+                if on == 1:
+                    held = held | low
+            at = nb + wp.untile(wp.tile_scan_inclusive(wp.tile(mine))) - mine
+            while held != wp.uint32(0):
+                low = held & (wp.uint32(0) - held)
+                held = held ^ low
+                if at < max_bonds:
+                    bonds_next[base + at] = fast_slot(p, w, low) - p.slot_offset
+                at += 1
+            nb += wp.tile_sum(wp.tile(mine))[0]
     f_total = wp.tile_sum(wp.tile(f, preserve_type=True))[0]
     touch_total = wp.tile_sum(wp.tile(touching))[0]
     if lane == 0:
@@ -1464,6 +1429,7 @@ def forces_tiled(
             nb = max_bonds
         store_forces(i, ki, s, p, f_total, touch_total, nb, dropped, mass, rho, nbonds_next,
                      overflow, s, accel, tool_force, flags)
+
 
 
 @wp.func

@@ -513,18 +513,44 @@ def walk_density(
 
 
 @wp.func
+def next_fast(p: SceneParams, w: int, bits: wp.uint32):
+    # (the slot of fast-bits word w's lowest set bit, or -1 when none; the word without it)
+    j = int(-1)
+    rest = bits
+    if bits != wp.uint32(0):
+        low = bits & (wp.uint32(0) - bits)
+        j = fast_slot(p, w, low)
+        rest = bits ^ low
+    return j, rest
+
+
+@wp.func
 def fast_bits_density(xi: wp.vec3, p: SceneParams, x: wp.array[wp.vec3],
                       mass: wp.array[float], fast_bits: wp.array[wp.uint32], w0: int,
                       w_step: int, start: float) -> float:
     # Eqn 6 terms of the scene's fast particles in slot order (words w0, w0 + w_step, ...):
-    # self included when this particle is fast.
+    # self included when this particle is fast. Four of a word's particles at a time, their
+    # loads in flight together (a word of the tool's 32 particles one at a time was a chain
+    # of 32 dependent loads: reduce_tool's reason); added in slot order: the same bits.
     acc = start
     for w in range(w0, p.bit_words, w_step):
         bits = fast_bits[p.bit_offset + w]
         while bits != wp.uint32(0):
-            low = bits & (wp.uint32(0) - bits)
-            bits = bits ^ low
-            acc += list_poly6(p, xi, x, mass, fast_slot(p, w, low))
+            j0, bits = next_fast(p, w, bits)
+            j1, bits = next_fast(p, w, bits)
+            j2, bits = next_fast(p, w, bits)
+            j3, bits = next_fast(p, w, bits)
+            c0 = list_poly6(p, xi, x, mass, j0)
+            c1 = list_poly6(p, xi, x, mass, wp.max(j1, j0))  # j0 stands in for none
+            c2 = list_poly6(p, xi, x, mass, wp.max(j2, j0))
+            c3 = list_poly6(p, xi, x, mass, wp.max(j3, j0))
+            acc += c0
+            if j1 >= 0:
+                acc += c1
+            if j2 >= 0:
+                acc += c2
+            if j3 >= 0:
+                acc += c3
     return acc
 
 
@@ -821,7 +847,8 @@ def pair_bonded(
 
 
 @wp.func
-def pair_terms(
+def pair_terms_of(
+    nj: NeighbourState,
     i: int,
     j: int,
     ki: int,
@@ -832,18 +859,16 @@ def pair_terms(
     kai: float,
     local_i: int,
     p: SceneParams,
-    nstate: wp.array[NeighbourState],
     max_bonds: int,
     bonds_prev: wp.array[wp.int32],
     nbonds_prev: wp.array[wp.int32],
     known: int,
 ):
-    # Force density on i from j (eqns 4, 5, 11-13); returns (force, touches wall, bonded).
-    # known: as pair_bonded.
+    # Force density on i from j, whose state nj is (eqns 4, 5, 11-13); returns (force,
+    # touches wall, bonded). known: as pair_bonded.
     f = wp.vec3(0.0)
     touch = int(0)
     on = int(0)
-    nj = nstate[j]
     kj = nj.kind
     d = xi - nj.x
     r2 = wp.dot(d, d)
@@ -866,6 +891,30 @@ def pair_terms(
             mag = p.c_adh * adhesion_shape(u, p.zeta, p.epsilon, p.default_exponents)
             # eqns 11-12: attractive, towards j
             f -= (0.5 * (kai + nj.k_adhesion) * vol_j * mag) * e
+    return f, touch, on
+
+
+@wp.func
+def pair_terms(
+    i: int,
+    j: int,
+    ki: int,
+    xi: wp.vec3,
+    vi: wp.vec3,
+    pi: float,
+    mui: float,
+    kai: float,
+    local_i: int,
+    p: SceneParams,
+    nstate: wp.array[NeighbourState],
+    max_bonds: int,
+    bonds_prev: wp.array[wp.int32],
+    nbonds_prev: wp.array[wp.int32],
+    known: int,
+):
+    # pair_terms_of with j's state read here
+    f, touch, on = pair_terms_of(nstate[j], i, j, ki, xi, vi, pi, mui, kai, local_i, p,
+                                 max_bonds, bonds_prev, nbonds_prev, known)
     return f, touch, on
 
 
@@ -1402,16 +1451,27 @@ def forces_tiled(
             held = wp.uint32(0)
             mine = int(0)
             while bits != wp.uint32(0):
-                low = bits & (wp.uint32(0) - bits)
-                bits = bits ^ low
-                j = fast_slot(p, w, low)
-                df, touch, on = pair_terms(i, j, ki, xi, vi, pi, mui, kai, local_i, p, nstate,
-                                           max_bonds, bonds_prev, nbonds_prev, -1)
+                # two of the word's particles at a time, their states in flight together
+                # (as fast_bits_density), their terms in slot order: the same bits
+                j0, bits = next_fast(p, w, bits)
+                j1, bits = next_fast(p, w, bits)
+                n0 = nstate[j0]
+                n1 = nstate[wp.max(j1, j0)]  # j0 stands in for none
+                df, touch, on = pair_terms_of(n0, i, j0, ki, xi, vi, pi, mui, kai, local_i, p,
+                                              max_bonds, bonds_prev, nbonds_prev, -1)
                 f += df
                 touching = touching | touch
                 mine += on
                 if on == 1:
-                    held = held | low
+                    held = held | (wp.uint32(1) << wp.uint32(j0 - p.slot_offset - w * 32))
+                if j1 >= 0:
+                    df, touch, on = pair_terms_of(n1, i, j1, ki, xi, vi, pi, mui, kai, local_i,
+                                                  p, max_bonds, bonds_prev, nbonds_prev, -1)
+                    f += df
+                    touching = touching | touch
+                    mine += on
+                    if on == 1:
+                        held = held | (wp.uint32(1) << wp.uint32(j1 - p.slot_offset - w * 32))
             at = nb + wp.untile(wp.tile_scan_inclusive(wp.tile(mine))) - mine
             while held != wp.uint32(0):
                 low = held & (wp.uint32(0) - held)

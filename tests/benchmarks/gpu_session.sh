@@ -70,6 +70,11 @@ bench_copy .basesrv base "${BASE_COMMIT:-base}"
 # an experimental copy (.expsrv/server, made like .basesrv from a patch), if carried
 bench_copy .expsrv exp "${EXP_COMMIT:-experiment}"
 bench_copy .exp2srv exp2 "${EXP2_COMMIT:-experiment2}"
+# more copies, if carried: EXTRA_COPIES="DIR:LABEL DIR:LABEL" (e.g. .exp3srv:ablation-x)
+for extra in ${EXTRA_COPIES:-}; do
+  dir="${extra%%:*}"
+  bench_copy "$dir" "$(echo "$dir" | tr -cd 'a-z0-9')" "${extra#*:}"
+done
 # design questions, cheapest first: the list skin (0.1 by default; the CPU's best is
 # 0.05-0.1) and the 32-lane passes at batch32's 94k slots (auto: one thread per particle)
 # VARIANTS: ';'-separated, each the cases and then their options

@@ -1554,26 +1554,28 @@ def reduce_tool(
     torque_out: wp.array[wp.vec3],
     bad: wp.array[wp.int32],
 ):
-    # One thread per scene sums its tool particles in a fixed order: deterministic.
-    # Sixteen at a time in straight-line code (a constant range is unrolled; a short last
-    # group reads its last particle again and adds only its own), so their loads are in
-    # flight together: one at a time, the chain of dependent loads was the finish kernel's
-    # tail on the GPU (eight at a time: 1.02x a paper step on an H100; the paper tool's 42
-    # took 7 rounds then, 3 now). Same order of sums, same bits.
+    # One thread per scene sums its tool particles in a fixed order: deterministic. Eight
+    # at a time in straight-line code (a constant range is unrolled), so their loads are in
+    # flight together: one at a time, the chain of dependent loads was the finish
+    # kernel's tail on the GPU. Same order of sums, same bits.
     origin = wp.lerp(pose_from_p[s], pose_to_p[s], alpha)
     fs = wp.vec3(0.0)
     ts = wp.vec3(0.0)
     t = tool_start[s]
     end = tool_start[s + 1]
-    while t < end:
-        for k in range(16):
-            i = tool_slots[wp.min(t + k, end - 1)]
+    while t + 8 <= end:
+        for k in range(8):
+            i = tool_slots[t + k]
             fi = tool_force[i]
-            xk = x[i]
-            if t + k < end:
-                fs += fi
-                ts += wp.cross(xk - origin, fi)
-        t += 16
+            fs += fi
+            ts += wp.cross(x[i] - origin, fi)
+        t += 8
+    while t < end:
+        i = tool_slots[t]
+        fi = tool_force[i]
+        fs += fi
+        ts += wp.cross(x[i] - origin, fi)
+        t += 1
     if not (finite3(fs) and finite3(ts)):
         bad[s] = 1
     if first_substep == 1:

@@ -974,8 +974,8 @@ class BatchedSolver:
         if requested is None:
             return K.TILE_LANES if self.device.is_cuda else 1
         if not 1 <= requested <= K.TILE_LANES_MAX:
-            raise ValueError(f"tile_lanes must be 1-{K.TILE_LANES_MAX} (a lane per bit of a "
-                             f"32-bit fast-bits word), not {requested}")
+            raise ValueError(f"tile_lanes must be 1-{K.TILE_LANES_MAX} (a round's bonds are "
+                             f"placed by a bit a lane of a 32-bit word), not {requested}")
         if requested > 1 and not self.device.is_cuda and not wp.config.enable_cpu_blocks:
             raise ValueError("tile_lanes > 1 on CPU needs wp.config.enable_cpu_blocks = True")
         return int(requested)

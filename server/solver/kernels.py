@@ -1174,8 +1174,8 @@ def walk_row(p: SceneParams, xi: wp.vec3, wb: wp.vec4i, r: int, n_rows: int, r2:
 def lane_place(on: int, lane: int) -> wp.vec2i:
     # (how many lanes below this one are on, how many are on) in a round: one tile_sum of
     # a bit a lane (a warp's shuffles; distinct bits, no carries) instead of a scan
-    # through shared memory and a second reduction (H200: 1.17x a paper step where the
-    # fast bits took rounds of them). Lanes <= 32.
+    # through shared memory and a second reduction (H200, tile_floor_probe.py: a round
+    # 0.2 us against 0.6). Lanes <= 32.
     mask = wp.tile_sum(wp.tile(wp.uint32(on) << wp.uint32(lane)))[0]
     below = mask & ((wp.uint32(1) << wp.uint32(lane)) - wp.uint32(1))
     return wp.vec2i(wp.bit_count(below), wp.bit_count(mask))

@@ -147,3 +147,10 @@ def test_tiled_passes_match_serial_under_strong_compression(device: str) -> None
             assert np.array_equal(getattr(a, name), getattr(b, name)), name
         for la, lb in zip(lists_a, lists_b, strict=True):
             assert np.array_equal(la, lb)
+
+
+def test_tile_lanes_beyond_a_word_are_refused(device: str) -> None:
+    # lane_place counts a round's bonds with a bit a lane of a 32-bit word
+    for lanes in (0, 33, 64):
+        with pytest.raises(ValueError, match=f"tile_lanes must be 1-32 .*not {lanes}"):
+            BatchedSolver(dt=4e-5, device=device, tiled=True, tile_lanes=lanes)

@@ -80,8 +80,8 @@ def test_tiled_passes_match_serial(device: str, epoch_grid: bool, monkeypatch,
 
 
 def _same_lists(serial_lists: list, tiled_lists: list) -> None:
-    # Every list in the serial visit order (a lane's share, the scans that place entries,
-    # the fast bits a bit a lane): entries both runs hold come in the same order. Which
+    # Every list in the serial visit order (a lane's share, the scans and lane_place that
+    # place entries and bonds): entries both runs hold come in the same order. Which
     # pairs are listed or bonded may differ only where the runs' rounding moved a pair
     # across r_list, A or B, a few particles in thousands; a misplaced entry or bond
     # changes the lists of every particle that takes that path.

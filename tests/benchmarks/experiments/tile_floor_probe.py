@@ -4,16 +4,16 @@
 what a round of the passes' tile operations adds (a scan and a sum, or one sum of a bit a
 lane), each replayed in a CUDA graph of 20 launches (us a launch).
 
-usage: PYTHONPATH=<warp> python3 tests/benchmarks/experiments/tile_floor_probe.py [--n 2940]
+usage: PYTHONPATH=<warp>:. python3 tests/benchmarks/experiments/tile_floor_probe.py [--n 2940]
+(with fillsim/server linked to server/, as gpu_session.sh does)
 """
 
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
 
 import warp as wp
+from fillsim.server.bench.profile import _replay_us
 
 LANES = 32
 
@@ -66,22 +66,6 @@ def tiled_bits(rounds: int, x: wp.array[float], y: wp.array[float]):
         y[i] = total[0] + float(nb)
 
 
-def replay_us(dev, fn, repeats: int = 20, samples: int = 15) -> float:
-    # median us of one launch inside a CUDA graph of `repeats` launches
-    with wp.ScopedCapture(device=dev) as cap:
-        for _ in range(repeats):
-            fn()
-    wp.capture_launch(cap.graph)
-    wp.synchronize_device(dev)
-    out = []
-    for _ in range(samples):
-        t0 = time.perf_counter()
-        wp.capture_launch(cap.graph)
-        wp.synchronize_device(dev)
-        out.append(time.perf_counter() - t0)
-    return statistics.median(out) / repeats * 1e6
-
-
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--n", type=int, default=2940)
@@ -107,7 +91,7 @@ def main() -> None:
     wp.synchronize_device(dev)
     print(f"N = {n}, us a launch (graph replay of 20):")
     for name, fn in cases:
-        print(f"  {name:<44}{replay_us(dev, fn):8.2f}")
+        print(f"  {name:<44}{_replay_us(dev, [fn], repeats=20):8.2f}")
 
 
 if __name__ == "__main__":

@@ -61,8 +61,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--blocks-per-scene", type=whole_number(1), default=None,
                         help="with --shape blocks on CUDA: thread blocks a scene (default: "
                              "SMs / scenes, at most one slot a thread)")
-    parser.add_argument("--tile-lanes", type=whole_number(1), default=None,
-                        help="lanes a particle in the tiled passes (CUDA default 32; 1-1024)")
+    parser.add_argument("--tile-lanes", type=whole_number(1, 32), default=None,
+                        help="lanes a particle in the tiled passes (CUDA default 32; 1-32)")
     parser.add_argument("--block-threads", type=whole_number(1), default=None,
                         help="with --shape blocks on CUDA: threads a block (at most and "
                              "by default 256: the kernel's registers fit no more)")

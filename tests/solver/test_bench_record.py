@@ -69,3 +69,13 @@ def test_a_cpu_record_says_which_host_threads_the_timed_steps_ran_on(bench_run):
         assert set(at) == {str(row["host_threads"]), "1"}
         assert sum(at.values()) >= 3  # at least a call a timed sample
         assert row["host_threads_settled"] is False  # no time was given to settle
+
+
+def test_tile_lanes_past_a_word_are_refused_before_the_run():
+    # the solver places a round's bonds with a bit a lane of a 32-bit word
+    proc = subprocess.run(
+        [sys.executable, "-m", "fillsim.cli", "bench", "--device", "cpu", "--cases", "paper",
+         "--tile-lanes", "64"], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert "--tile-lanes: expected a whole number >= 1 and <= 32, not '64'" in proc.stderr
+    assert "Traceback" not in proc.stderr

@@ -1084,27 +1084,18 @@ def particle_forces(
                         nb, dropped = record_bond(j, on, p, base, max_bonds, nb, dropped,
                                                   bonds_next)
     if mode[2] == 1:
-        # the fast particles in slot order (self among them when fast: no force), two at a
-        # time with their states in flight together (as forces_tiled): the same bits
+        # the fast particles in slot order (self among them when fast: no force)
         for w in range(p.bit_words):
             bits = fast_bits[p.bit_offset + w]
             while bits != wp.uint32(0):
-                j0, bits = next_fast(p, w, bits)
-                j1, bits = next_fast(p, w, bits)
-                n0 = nstate[j0]
-                n1 = nstate[wp.max(j1, j0)]  # j0 stands in for none
-                df, touch, on = pair_terms_of(n0, i, j0, ki, xi, vi, pi, mui, kai, local_i, p,
-                                              max_bonds, bonds_prev, nbonds_prev, -1)
+                low = bits & (wp.uint32(0) - bits)
+                bits = bits ^ low
+                j = fast_slot(p, w, low)
+                df, touch, on = pair_terms(i, j, ki, xi, vi, pi, mui, kai, local_i, p, nstate,
+                                           max_bonds, bonds_prev, nbonds_prev, -1)
                 f += df
                 touching = touching | touch
-                nb, dropped = record_bond(j0, on, p, base, max_bonds, nb, dropped, bonds_next)
-                if j1 >= 0:
-                    df, touch, on = pair_terms_of(n1, i, j1, ki, xi, vi, pi, mui, kai, local_i,
-                                                  p, max_bonds, bonds_prev, nbonds_prev, -1)
-                    f += df
-                    touching = touching | touch
-                    nb, dropped = record_bond(j1, on, p, base, max_bonds, nb, dropped,
-                                              bonds_next)
+                nb, dropped = record_bond(j, on, p, base, max_bonds, nb, dropped, bonds_next)
     store_forces(i, ki, s, p, f, touching, nb, dropped, mass, rho, nbonds_next, overflow,
                  overflow_row, accel, tool_force, flags)
 

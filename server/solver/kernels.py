@@ -847,7 +847,7 @@ def pair_bonded(
 
 
 @wp.func
-def pair_terms_of(
+def pair_terms(
     nj: NeighbourState,
     i: int,
     j: int,
@@ -891,30 +891,6 @@ def pair_terms_of(
             mag = p.c_adh * adhesion_shape(u, p.zeta, p.epsilon, p.default_exponents)
             # eqns 11-12: attractive, towards j
             f -= (0.5 * (kai + nj.k_adhesion) * vol_j * mag) * e
-    return f, touch, on
-
-
-@wp.func
-def pair_terms(
-    i: int,
-    j: int,
-    ki: int,
-    xi: wp.vec3,
-    vi: wp.vec3,
-    pi: float,
-    mui: float,
-    kai: float,
-    local_i: int,
-    p: SceneParams,
-    nstate: wp.array[NeighbourState],
-    max_bonds: int,
-    bonds_prev: wp.array[wp.int32],
-    nbonds_prev: wp.array[wp.int32],
-    known: int,
-):
-    # pair_terms_of with j's state read here
-    f, touch, on = pair_terms_of(nstate[j], i, j, ki, xi, vi, pi, mui, kai, local_i, p,
-                                 max_bonds, bonds_prev, nbonds_prev, known)
     return f, touch, on
 
 
@@ -1050,9 +1026,9 @@ def particle_forces(
             e = nbr[nbase + k]
             j = p.slot_offset + (e & LIST_SLOT_MASK)
             if near == 0 or fast[j] == 0:
-                df, touch, on = pair_terms(i, j, ki, xi, vi, pi, mui, kai, local_i, p, nstate,
-                                           max_bonds, bonds_prev, nbonds_prev,
-                                           entry_bond(e, cached))
+                df, touch, on = pair_terms(
+                    nstate[j], i, j, ki, xi, vi, pi, mui, kai, local_i, p, max_bonds, bonds_prev,
+                    nbonds_prev, entry_bond(e, cached))
                 f += df
                 touching = touching | touch
                 update_entry(nbr, nbase + k, e, on == 1 and nb < max_bonds)
@@ -1076,9 +1052,9 @@ def particle_forces(
                 for q in range(rng[0], rng[1]):
                     j = order[q]
                     if j != i and (skip == 0 or fast[j] == 0):
-                        df, touch, on = pair_terms(i, j, ki, xi, vi, pi, mui, kai, local_i, p,
-                                                   nstate, max_bonds, bonds_prev, nbonds_prev,
-                                                   -1)
+                        df, touch, on = pair_terms(
+                            nstate[j], i, j, ki, xi, vi, pi, mui, kai, local_i, p, max_bonds,
+                            bonds_prev, nbonds_prev, -1)
                         f += df
                         touching = touching | touch
                         nb, dropped = record_bond(j, on, p, base, max_bonds, nb, dropped,
@@ -1091,8 +1067,9 @@ def particle_forces(
                 low = bits & (wp.uint32(0) - bits)
                 bits = bits ^ low
                 j = fast_slot(p, w, low)
-                df, touch, on = pair_terms(i, j, ki, xi, vi, pi, mui, kai, local_i, p, nstate,
-                                           max_bonds, bonds_prev, nbonds_prev, -1)
+                df, touch, on = pair_terms(
+                    nstate[j], i, j, ki, xi, vi, pi, mui, kai, local_i, p, max_bonds, bonds_prev,
+                    nbonds_prev, -1)
                 f += df
                 touching = touching | touch
                 nb, dropped = record_bond(j, on, p, base, max_bonds, nb, dropped, bonds_next)
@@ -1374,9 +1351,9 @@ def forces_tiled(
                 e = nbr[nbase + k]
                 j = p.slot_offset + (e & LIST_SLOT_MASK)
             if k < count and (near == 0 or fast[j] == 0):
-                df, touch, on_k = pair_terms(i, j, ki, xi, vi, pi, mui, kai, local_i, p, nstate,
-                                             max_bonds, bonds_prev, nbonds_prev,
-                                             entry_bond(e, cached))
+                df, touch, on_k = pair_terms(
+                    nstate[j], i, j, ki, xi, vi, pi, mui, kai, local_i, p, max_bonds, bonds_prev,
+                    nbonds_prev, entry_bond(e, cached))
                 f += df
                 touching = touching | touch
                 on = on_k
@@ -1412,8 +1389,9 @@ def forces_tiled(
             for q in range(rng[0], rng[1]):
                 j = order[q]
                 if j != i and (skip == 0 or fast[j] == 0):
-                    df, touch, on = pair_terms(i, j, ki, xi, vi, pi, mui, kai, local_i, p, nstate,
-                                               max_bonds, bonds_prev, nbonds_prev, -1)
+                    df, touch, on = pair_terms(
+                        nstate[j], i, j, ki, xi, vi, pi, mui, kai, local_i, p, max_bonds,
+                        bonds_prev, nbonds_prev, -1)
                     f += df
                     touching = touching | touch
                     mine += on
@@ -1457,7 +1435,7 @@ def forces_tiled(
                 j1, bits = next_fast(p, w, bits)
                 n0 = nstate[j0]
                 n1 = nstate[wp.max(j1, j0)]  # j0 stands in for none
-                df, touch, on = pair_terms_of(n0, i, j0, ki, xi, vi, pi, mui, kai, local_i, p,
+                df, touch, on = pair_terms(n0, i, j0, ki, xi, vi, pi, mui, kai, local_i, p,
                                               max_bonds, bonds_prev, nbonds_prev, -1)
                 f += df
                 touching = touching | touch
@@ -1465,7 +1443,7 @@ def forces_tiled(
                 if on == 1:
                     held = held | (wp.uint32(1) << wp.uint32(j0 - p.slot_offset - w * 32))
                 if j1 >= 0:
-                    df, touch, on = pair_terms_of(n1, i, j1, ki, xi, vi, pi, mui, kai, local_i,
+                    df, touch, on = pair_terms(n1, i, j1, ki, xi, vi, pi, mui, kai, local_i,
                                                   p, max_bonds, bonds_prev, nbonds_prev, -1)
                     f += df
                     touching = touching | touch

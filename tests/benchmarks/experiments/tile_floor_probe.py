@@ -1,8 +1,8 @@
 # ruff: noqa: UP018  (Warp needs int(0)/float(0.0) to declare loop-mutable locals)
 """What a launch of the tiled passes' shape costs with no neighbour work in it: N particles
 (the paper scene's 2 940 by default), a 32-lane block each, against one thread each, and
-what a round of the passes' tile operations adds (a scan and a sum, or one sum of a bit a
-lane), each replayed in a CUDA graph of 20 launches (us a launch).
+what a round of the passes' tile operations adds (a scan and a sum, or the solver's
+lane_place), each replayed in a CUDA graph of 20 launches (us a launch).
 
 usage: PYTHONPATH=<warp>:. python3 tests/benchmarks/experiments/tile_floor_probe.py [--n 2940]
 (with fillsim/server linked to server/, as gpu_session.sh does)
@@ -14,6 +14,7 @@ import argparse
 
 import warp as wp
 from fillsim.server.bench.profile import _replay_us
+from fillsim.server.solver.kernels import lane_place
 
 LANES = 32
 
@@ -57,10 +58,9 @@ def tiled_bits(rounds: int, x: wp.array[float], y: wp.array[float]):
     nb = int(0)
     for r in range(rounds):
         on = (lane + r + i) % 2
-        mask = wp.tile_sum(wp.tile(wp.uint32(on) << wp.uint32(lane)))[0]
-        below = mask & ((wp.uint32(1) << wp.uint32(lane)) - wp.uint32(1))
-        acc += float(nb + wp.bit_count(below))
-        nb += wp.bit_count(mask)
+        place = lane_place(on, lane)  # the solver's
+        acc += float(nb + place[0])
+        nb += place[1]
     total = wp.tile_sum(wp.tile(acc))
     if lane == 0:
         y[i] = total[0] + float(nb)

@@ -5,9 +5,9 @@
 #   `fillsim bench` on CASES with Warp's example; the other shape (SHAPE2, blocks unless
 #   given; BLOCK_CASES; SKIP_SHAPE2=1 leaves it out); each kernel's GPU time in a step
 #   (KERNEL_TIMES=<cases>, experiments/kernel_times.py); whether the grid sort is a
-#   conditional graph node; the one-block-per-scene probe and the per-op profile (unless
-#   SKIP_PROBES=1); the previous kernels on the same card (.basesrv/server: `git archive
-#   <base> server | tar -x -C .basesrv`; this commit's server/bench is copied over it
+#   conditional graph node; the one-block-per-scene probe (unless SKIP_BLOCK_PROBE=1) and
+#   the per-op profile of PROFILE_CASES (unless SKIP_PROBES=1); the previous kernels on
+#   the same card (.basesrv/server: `git archive <base> server | tar -x -C .basesrv`; this commit's server/bench is copied over it
 #   here, so both get the same warm-up; BASE_COMMIT=<base>); experimental copies in
 #   .expsrv/server and .exp2srv/server the same way (EXP_COMMIT, EXP2_COMMIT: labels), if
 #   carried, e.g. `mkdir .expsrv && git archive HEAD server | tar -x -C .expsrv && (cd
@@ -48,12 +48,13 @@ s = BatchedSolver(dt=4e-5, substeps=10, device='cuda'); s.add_scene(paper_scene(
 print('conditional sort node:', getattr(s, '_conditional_sort', 'n/a (before v10)'))
 " 2>&1 | grep -v "^Module" | tail -3 | tee "$OUT/conditional.log"
 # the one-block-per-scene shape (experiments/block_step_probe.py): whole steps in one launch
-room 120 && [ -z "${SKIP_PROBES:-}" ] && PYTHONPATH="/tmp/wpx:$PWD" timeout 100 sh -c 'python3 \
+room 120 && [ -z "${SKIP_PROBES:-}${SKIP_BLOCK_PROBE:-}" ] && PYTHONPATH="/tmp/wpx:$PWD" timeout 100 sh -c 'python3 \
   tests/benchmarks/experiments/block_step_probe.py --device cuda --check &&
   python3 tests/benchmarks/experiments/block_step_probe.py --device cuda --scenes 1,32 \
   --blocks 1,4 --threads 256,1024' 2>&1 |
   grep -v "^Module" | tee "$OUT/block_probe.log" | tail -9
-room 80 && [ -z "${SKIP_PROBES:-}" ] && timeout 75 python3 -m fillsim.server.bench.profile --device cuda --cases paper,batch32 \
+room 80 && [ -z "${SKIP_PROBES:-}" ] && timeout 75 python3 -m fillsim.server.bench.profile --device cuda \
+  --cases "${PROFILE_CASES:-paper,batch32}" \
   2>&1 | grep -v "^Module" | tee "$OUT/profile.log" | tail -40
 # bench_copy DIR TAG COMMIT: the same cases with another solver copy (DIR/server), on
 # this card, without Warp's example (the run above has it)

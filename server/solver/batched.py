@@ -57,6 +57,11 @@ _SLOT_ARRAYS: dict[str, type] = {
     "fast": wp.int32,  # 1: moved over skin/2 since the epoch (until the next: state too)
 }
 _BOND_ARRAYS = ("bonds0", "bonds1")
+# A substep's scratch, two sets by substep parity: the launch that finishes one substep
+# clears its set while it starts the next substep in the other (finish_then_keys); the
+# odd substeps' arrays are these names with ODD_SET appended. Scene blocks use the even set.
+_SCRATCH_ARRAYS = ("stale", "nfast", "near_fast", "fast_bits", "sort_now")
+ODD_SET = "_odd"
 
 
 def _libc_address(name: str) -> int:
@@ -297,9 +302,9 @@ class BatchedSolver:
         # r_search of one, whose particles also visit the fast ones
         words = sum(_bit_words(sc.capacity) for sc in order)  # (used by small scenes)
         new["fast_bits"] = wp.zeros(max(words, 1), dtype=wp.uint32, device=dev)
-        # 1: the next substep sorts the grid (some scene rebuilds); a new layout's grid is
-        # empty, so its first substep sorts (the kept scenes at their epoch positions)
-        new["sort_now"] = wp.ones(1, dtype=wp.int32, device=dev)
+        # 1: the substep sorts the grid (some scene rebuilds); a new layout's grid is empty,
+        # so its next substep sorts (the kept scenes at their epoch positions; set below)
+        new["sort_now"] = wp.zeros(1, dtype=wp.int32, device=dev)
         new["keys"] = wp.zeros(2 * n, dtype=wp.int32, device=dev)
         new["order"] = wp.zeros(2 * n, dtype=wp.int32, device=dev)
         # first[c]: sorted position of cell c's first particle = exclusive scan of counts
@@ -318,7 +323,7 @@ class BatchedSolver:
             t_o = old["torque_out"].numpy()
             b_o = old["bad"].numpy()
             o_o = old["overflow"].numpy().reshape(-1, self._threads).sum(axis=1)
-            s_o = old["stale"].numpy()
+            s_o = old["stale"].numpy() | old["stale" + ODD_SET].numpy()
             st_o = old["stalled"].numpy()
             for sid, k in index_old.items():
                 keep[sid] = (f_o[k], t_o[k], b_o[k], o_o[k], s_o[k], st_o[k])
@@ -338,8 +343,10 @@ class BatchedSolver:
         o_rows = np.zeros((nsc, self._threads), np.int32)
         o_rows[:, 0] = o_n
         new["overflow"] = wp.array(o_rows.reshape(-1), dtype=wp.int32, device=dev)
-        new["stale"] = wp.array(s_n, dtype=wp.int32, device=dev)  # 1: rebuild the lists
+        new["stale"] = wp.zeros(nsc, dtype=wp.int32, device=dev)  # 1: rebuild the lists
         new["nfast"] = wp.zeros(nsc, dtype=wp.int32, device=dev)  # fast particles per scene
+        for name in _SCRATCH_ARRAYS:
+            new[name + ODD_SET] = wp.zeros_like(new[name])
         # scene blocks: 1 until the scene's grid is sorted in this layout; barrier state
         new["unsorted"] = wp.ones(nsc, dtype=wp.int32, device=dev)
         new["arrived"] = wp.zeros(nsc, dtype=wp.int32, device=dev)
@@ -352,6 +359,8 @@ class BatchedSolver:
             device=dev)
         self._arrays = new
         self._scenes = {sc.sid: sc for sc in order}
+        self._scratch_next("stale").assign(s_n)
+        self._scratch_next("sort_now").fill_(1)
         self._rebuild_scene_tables()
 
     def _rebuild_scene_tables(self) -> None:
@@ -432,7 +441,8 @@ class BatchedSolver:
                           and self._host_share(self._threads) > 1)
         if self._chooser is not None:
             self._chooser.restart()
-        self._sort_view = a["sort_now"].numpy() if not dev.is_cuda else None
+        self._sort_views = (None if dev.is_cuda else
+                            [self._scratch("sort_now", g).numpy() for g in (0, 1)])
         self._poses_dirty = True
         self._upload_poses()
 
@@ -778,58 +788,79 @@ class BatchedSolver:
             return wp.launch(tiled, dim=(T, lanes), inputs=[lanes, *inputs], device=dev,
                              block_dim=lanes, record_cmd=True).launch
 
-        sort_keys = rec(K.sort_keys, T, [
-            a["x"], a["x_built"], a["kind"], a["scene"], a["params"], a["stale"], a["nfast"],
-            self._sentinel, a["keys"], a["order"], a["counts"]])
+        def sort_grid_of(g: int):
+            # the grid sort of substep g only when some scene rebuilds (sort_now, set by the
+            # keys): on CUDA a conditional graph node, on CPU a look at the flag in host memory
+            sort_keys = rec(K.sort_keys, T, [
+                a["x"], a["x_built"], a["kind"], a["scene"], a["params"],
+                self._scratch("stale", g), self._scratch("nfast", g), self._sentinel,
+                a["keys"], a["order"], a["counts"]])
 
-        def sort_body() -> None:
-            sort_keys()
-            wp.utils.radix_sort_pairs(a["keys"], a["order"], T, 0, self._key_bits)
-            if self._cell_scan is not None:
-                self._cell_scan(a["counts"], a["first"])
-            else:
-                wp.utils.array_scan(a["counts"], a["first"], inclusive=False)
-
-        def sort_grid() -> None:
-            # the grid sort only when some scene rebuilds (sort_now, set by grid_keys): on
-            # CUDA a conditional graph node, on CPU a look at the flag in host memory
-            if dev.is_cuda:
-                if self._conditional_sort:
-                    wp.capture_if(a["sort_now"], on_true=sort_body)
+            def sort_body() -> None:
+                sort_keys()
+                wp.utils.radix_sort_pairs(a["keys"], a["order"], T, 0, self._key_bits)
+                if self._cell_scan is not None:
+                    self._cell_scan(a["counts"], a["first"])
                 else:
+                    wp.utils.array_scan(a["counts"], a["first"], inclusive=False)
+
+            def sort_grid() -> None:
+                if dev.is_cuda:
+                    if self._conditional_sort:
+                        wp.capture_if(self._scratch("sort_now", g), on_true=sort_body)
+                    else:
+                        sort_body()
+                elif self._sort_views[g % 2][0]:
                     sort_body()
-            elif self._sort_view[0]:
-                sort_body()
+            return sort_grid
+
+        def finish_inputs(g: int, alpha: float, first: int) -> list:
+            # finish_substep's and finish_then_keys' first inputs: substep g's integration,
+            # tool force (at its pose, alpha) and its scratch set, cleared
+            sc = [self._scratch(name, g) for name in _SCRATCH_ARRAYS]
+            return [T, a["x"], a["v"], a["accel"], a["kind"], a["scene"], a["params"], dt,
+                    semi, a["tool_start"], a["tool_slots"], a["tool_f"], a["x_local"],
+                    a["pose_from_p"], a["pose_from_q"], a["pose_to_p"], a["pose_to_q"],
+                    alpha, 1.0 / self.substeps, first, a["force_out"], a["torque_out"],
+                    a["bad"], a["counts"], *sc]
+
+        def keys_inputs(g: int, alpha: float) -> list:
+            # grid_keys' inputs after the pose arrays (finish_then_keys' last ones)
+            return [alpha, 1.0 / dt, mn, a["nnbr"], a["x_built"], a["fast"],
+                    *(self._scratch(name, g) for name in _SCRATCH_ARRAYS), mark_lanes]
 
         for k in range(self.substeps):
             g = parity + k
             bp, np_ = a[_BOND_ARRAYS[g % 2]], a["nb0" if g % 2 == 0 else "nb1"]
             bn, nn = a[_BOND_ARRAYS[(g + 1) % 2]], a["nb1" if g % 2 == 0 else "nb0"]
             alpha = (k + 1) / self.substeps
-            ops.append(rec(K.grid_keys, (T, mark_lanes), [
-                a["x"], a["v"], a["x_local"], a["x_built"], a["kind"], a["scene"], a["params"],
-                a["pose_from_p"], a["pose_from_q"], a["pose_to_p"], a["pose_to_q"], alpha,
-                1.0 / dt, mn, a["nnbr"], a["stale"], a["fast"], a["nfast"], a["near_fast"],
-                a["fast_bits"], a["sort_now"], mark_lanes]))
-            ops.append(sort_grid)
+            stale, nfast, near_fast, fast_bits, _ = (
+                self._scratch(name, g) for name in _SCRATCH_ARRAYS)
+            if k == 0:
+                ops.append(rec(K.grid_keys, (T, mark_lanes), [
+                    a["x"], a["v"], a["x_local"], a["kind"], a["scene"], a["params"],
+                    a["pose_from_p"], a["pose_from_q"], a["pose_to_p"], a["pose_to_q"],
+                    *keys_inputs(g, alpha)]))
+            else:  # the last substep's finish and this one's keys in one launch
+                ops.append(rec(K.finish_then_keys, (finish_threads, mark_lanes), [
+                    *finish_inputs(g - 1, k / self.substeps, 1 if k == 1 else 0),
+                    a["nstate"], *keys_inputs(g, alpha), finish_threads * mark_lanes]))
+            ops.append(sort_grid_of(g))
             ops.append(rec_pass(K.density_pressure, K.density_pressure_tiled, [
                 a["x"], a["kind"], a["mass"], a["rest_density"], a["k_pressure"], a["scene"],
-                a["params"], a["order"], a["first"], a["stale"], a["fast"], a["nfast"],
-                a["near_fast"], a["fast_bits"], mn, a["nbr"], a["nnbr"], a["x_built"],
+                a["params"], a["order"], a["first"], stale, a["fast"], nfast,
+                near_fast, fast_bits, mn, a["nbr"], a["nnbr"], a["x_built"],
                 a["static_rho"], a["rho"], a["volume"], a["pressure"], a["v"], a["viscosity"],
                 a["k_adhesion"], a["nstate"]]))
             ops.append(rec_pass(K.forces, K.forces_tiled, rows=(self._threads,), inputs=[
                 a["x"], a["v"], a["kind"], a["mass"], a["k_adhesion"], a["viscosity"], a["rho"],
                 a["volume"], a["pressure"], a["scene"], a["params"], a["order"], a["first"],
-                a["stale"], a["fast"], a["nfast"], a["near_fast"], a["fast_bits"], mn, a["nbr"],
+                stale, a["fast"], nfast, near_fast, fast_bits, mn, a["nbr"],
                 a["nnbr"], a["list_bonds"], self.max_bonds, bp, np_, bn, nn, a["overflow"],
                 a["accel"], a["tool_f"], a["flags"], a["nstate"]]))
-            ops.append(rec(K.finish_substep, finish_threads, [
-                T, a["x"], a["v"], a["accel"], a["kind"], a["scene"], a["params"], dt, semi,
-                a["tool_start"], a["tool_slots"], a["tool_f"], a["pose_from_p"], a["pose_to_p"],
-                alpha, 1.0 / self.substeps, 1 if k == 0 else 0, a["force_out"], a["torque_out"],
-                a["bad"], a["stale"], a["nfast"], a["counts"], a["near_fast"], a["fast_bits"],
-                a["sort_now"], finish_threads]))
+        last = parity + self.substeps - 1
+        ops.append(rec(K.finish_substep, finish_threads, [
+            *finish_inputs(last, 1.0, 1 if self.substeps == 1 else 0), finish_threads]))
         return ops
 
     @property
@@ -1027,7 +1058,15 @@ class BatchedSolver:
     def _mark_stale(self, sc: _Scene) -> None:
         """Particles appeared or changed kind: the scene rebuilds its lists next substep."""
         k = list(self._scenes).index(sc.sid)
-        self._arrays["stale"][k : k + 1].fill_(1)
+        self._scratch_next("stale")[k : k + 1].fill_(1)
+
+    def _scratch(self, name: str, substep: int) -> wp.array:
+        """Substep scratch array `name` of the set a substep (by its count) uses."""
+        return self._arrays[name + ODD_SET if substep % 2 == 1 else name]
+
+    def _scratch_next(self, name: str) -> wp.array:
+        """Scratch array `name` of the set the next substep reads (scene blocks: the even)."""
+        return self._scratch(name, 0 if self.scene_blocks else self._substeps_done)
 
     def step(self) -> None:
         """Advance every live scene by substeps * dt."""

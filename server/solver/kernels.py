@@ -321,7 +321,6 @@ def grid_keys(
     x: wp.array[wp.vec3],
     v: wp.array[wp.vec3],
     x_local: wp.array[wp.vec3],
-    x_built: wp.array[wp.vec3],
     kind: wp.array[wp.int32],
     scene: wp.array[wp.int32],
     params: wp.array[SceneParams],
@@ -333,8 +332,9 @@ def grid_keys(
     inv_dt: float,
     max_neighbours: int,
     nnbr: wp.array[wp.int32],
-    stale: wp.array[wp.int32],
+    x_built: wp.array[wp.vec3],
     fast: wp.array[wp.int32],
+    stale: wp.array[wp.int32],
     nfast: wp.array[wp.int32],
     near_fast: wp.array[wp.int32],
     fast_bits: wp.array[wp.uint32],
@@ -349,7 +349,7 @@ def grid_keys(
                   pose_to_p, pose_to_q, alpha, inv_dt, max_neighbours, nnbr, stale, fast,
                   nfast, near_fast, fast_bits, sort_now, mark_lanes)
     if mark_lanes > 1:
-        mark_if_fast(i, lane, mark_lanes, x, x_local, x_built, kind, scene, params,
+        mark_if_fast(i, lane, mark_lanes, x[i], x_local, x_built, kind, scene, params,
                      pose_from_p, pose_from_q, pose_to_p, pose_to_q, alpha, fast, near_fast)
 
 
@@ -358,7 +358,7 @@ def mark_if_fast(
     i: int,
     lane: int,
     lanes: int,
-    x: wp.array[wp.vec3],
+    x_now: wp.vec3,
     x_local: wp.array[wp.vec3],
     x_built: wp.array[wp.vec3],
     kind: wp.array[wp.int32],
@@ -372,15 +372,16 @@ def mark_if_fast(
     fast: wp.array[wp.int32],
     near_fast: wp.array[wp.int32],
 ):
-    # slot_keys' fast test for slot i, taken again by each lane: a TOOL particle's place
-    # from the pose (lane 0 may be writing x[i]), fast[i] as before or after lane 0 sets
-    # it (it sets 1 only when the test holds): every lane decides as lane 0 does
+    # slot_keys' fast test for slot i, taken again by each lane: x_now, its position this
+    # substep (a TOOL particle's is placed from the pose: lane 0 may be writing x[i]),
+    # fast[i] as before or after lane 0 sets it (it sets 1 only when the test holds):
+    # every lane decides as lane 0 does
     ki = kind[i]
     if ki == KIND_EMPTY:
         return
     s = scene[i]
     p = params[s]
-    xi = x[i]
+    xi = x_now
     if ki == KIND_TOOL:
         xi = tool_place(i, s, x_local, pose_from_p, pose_from_q, pose_to_p, pose_to_q, alpha)
     if moves_fast(p, i, xi, x_built, fast) == 1:
@@ -1477,6 +1478,37 @@ def finite3(a: wp.vec3):
 
 
 @wp.func
+def integrated_motion(p: SceneParams, xi: wp.vec3, vi: wp.vec3, a: wp.vec3, dt: float,
+                      semi_implicit: int):
+    # One FILLING particle's position and velocity after dt (containment included); pure,
+    # so the finish-and-keys kernel's lanes can each take it from the same inputs
+    if semi_implicit == 1:
+        vi = vi + a * dt
+        xi = xi + vi * dt
+    else:  # the paper's explicit Euler
+        xi = xi + vi * dt
+        vi = vi + a * dt
+    if p.contain == 1:
+        for k in range(3):
+            if xi[k] < p.lo[k]:
+                xi[k] = p.lo[k]
+                vi[k] = wp.max(vi[k], 0.0)
+            if xi[k] > p.hi[k]:
+                xi[k] = p.hi[k]
+                vi[k] = wp.min(vi[k], 0.0)
+    return xi, vi
+
+
+@wp.func
+def store_motion(i: int, s: int, xi: wp.vec3, vi: wp.vec3, x: wp.array[wp.vec3],
+                 v: wp.array[wp.vec3], bad: wp.array[wp.int32]):
+    if not (finite3(xi) and finite3(vi)):
+        bad[s] = 1
+    x[i] = xi
+    v[i] = vi
+
+
+@wp.func
 def integrate_particle(
     i: int,
     x: wp.array[wp.vec3],
@@ -1492,28 +1524,8 @@ def integrate_particle(
     if kind[i] != KIND_FILLING:
         return
     s = scene[i]
-    xi = x[i]
-    vi = v[i]
-    a = accel[i]
-    if semi_implicit == 1:
-        vi = vi + a * dt
-        xi = xi + vi * dt
-    else:  # the paper's explicit Euler
-        xi = xi + vi * dt
-        vi = vi + a * dt
-    p = params[s]
-    if p.contain == 1:
-        for k in range(3):
-            if xi[k] < p.lo[k]:
-                xi[k] = p.lo[k]
-                vi[k] = wp.max(vi[k], 0.0)
-            if xi[k] > p.hi[k]:
-                xi[k] = p.hi[k]
-                vi[k] = wp.min(vi[k], 0.0)
-    if not (finite3(xi) and finite3(vi)):
-        bad[s] = 1
-    x[i] = xi
-    v[i] = vi
+    xi, vi = integrated_motion(params[s], x[i], v[i], accel[i], dt, semi_implicit)
+    store_motion(i, s, xi, vi, x, v, bad)
 
 
 @wp.func
@@ -1521,10 +1533,12 @@ def reduce_tool(
     s: int,
     tool_start: wp.array[wp.int32],
     tool_slots: wp.array[wp.int32],
-    x: wp.array[wp.vec3],
+    x_local: wp.array[wp.vec3],
     tool_force: wp.array[wp.vec3],
     pose_from_p: wp.array[wp.vec3],
+    pose_from_q: wp.array[wp.quat],
     pose_to_p: wp.array[wp.vec3],
+    pose_to_q: wp.array[wp.quat],
     alpha: float,
     weight: float,
     first_substep: int,
@@ -1535,7 +1549,10 @@ def reduce_tool(
     # One thread per scene sums its tool particles in a fixed order: deterministic. Eight
     # at a time in straight-line code (a constant range is unrolled), so their loads are in
     # flight together: one at a time, the chain of dependent loads was the finish
-    # kernel's tail on the GPU. Same order of sums, same bits.
+    # kernel's tail on the GPU. Same order of sums, same bits. A tool particle's position
+    # is its placement at this pose (tool_place's arithmetic, so x[i]'s bits): the keys of
+    # the next substep may be moving x[i] in the same launch (finish_then_keys).
+    pose = tool_pose_at(s, pose_from_p, pose_from_q, pose_to_p, pose_to_q, alpha)
     origin = wp.lerp(pose_from_p[s], pose_to_p[s], alpha)
     fs = wp.vec3(0.0)
     ts = wp.vec3(0.0)
@@ -1546,13 +1563,13 @@ def reduce_tool(
             i = tool_slots[t + k]
             fi = tool_force[i]
             fs += fi
-            ts += wp.cross(x[i] - origin, fi)
+            ts += wp.cross(wp.transform_point(pose, x_local[i]) - origin, fi)
         t += 8
     while t < end:
         i = tool_slots[t]
         fi = tool_force[i]
         fs += fi
-        ts += wp.cross(x[i] - origin, fi)
+        ts += wp.cross(wp.transform_point(pose, x_local[i]) - origin, fi)
         t += 1
     if not (finite3(fs) and finite3(ts)):
         bad[s] = 1
@@ -1562,6 +1579,22 @@ def reduce_tool(
     else:
         force_out[s] = force_out[s] + fs * weight
         torque_out[s] = torque_out[s] + ts * weight
+
+
+@wp.func
+def clear_substep_scratch(t: int, n_threads: int, counts: wp.array[wp.int32],
+                          near_fast: wp.array[wp.int32], fast_bits: wp.array[wp.uint32],
+                          sort_now: wp.array[wp.int32]):
+    # The per-cell counts, near-fast marks and fast bits zeroed for a later substep
+    # (nothing reads them after the forces pass), and the sort request: graph nodes fewer
+    # than separate memsets
+    for c in range(t, counts.shape[0], n_threads):
+        counts[c] = 0
+        near_fast[c] = 0
+    for c in range(t, fast_bits.shape[0], n_threads):
+        fast_bits[c] = wp.uint32(0)
+    if t == 0:
+        sort_now[0] = 0
 
 
 @wp.kernel
@@ -1578,45 +1611,127 @@ def finish_substep(
     tool_start: wp.array[wp.int32],
     tool_slots: wp.array[wp.int32],
     tool_force: wp.array[wp.vec3],
+    x_local: wp.array[wp.vec3],
     pose_from_p: wp.array[wp.vec3],
+    pose_from_q: wp.array[wp.quat],
     pose_to_p: wp.array[wp.vec3],
+    pose_to_q: wp.array[wp.quat],
     alpha: float,
     weight: float,
     first_substep: int,
     force_out: wp.array[wp.vec3],
     torque_out: wp.array[wp.vec3],
     bad: wp.array[wp.int32],
+    counts: wp.array[wp.int32],
     stale: wp.array[wp.int32],
     nfast: wp.array[wp.int32],
-    counts: wp.array[wp.int32],
     near_fast: wp.array[wp.int32],
     fast_bits: wp.array[wp.uint32],
     sort_now: wp.array[wp.int32],
     n_threads: int,
 ):
-    # Last launch of a substep (one launch fewer than two: the small scene is latency
-    # bound): threads below n_slots integrate FILLING; one thread per scene after them sums
-    # the tool force (tool positions are not moved here) and clears the scene's stale flag
-    # and fast count (any rebuild they asked for happened in this substep's density pass).
-    # All threads also zero the per-cell counts, near-fast marks and fast bits for the next
-    # substep (nothing reads them after the forces pass), and thread 0 the sort request:
-    # graph nodes fewer than separate memsets.
+    # Last launch of a step (one launch fewer than two: the small scene is latency bound):
+    # threads below n_slots integrate FILLING; one thread per scene after them sums the
+    # tool force (tool positions are not moved here) and clears the scene's stale flag and
+    # fast count (any rebuild they asked for happened in this substep's density pass). All
+    # threads zero this substep's scratch (clear_substep_scratch).
     t = wp.tid()
-    for c in range(t, counts.shape[0], n_threads):
-        counts[c] = 0
-        near_fast[c] = 0
-    for c in range(t, fast_bits.shape[0], n_threads):
-        fast_bits[c] = wp.uint32(0)
-    if t == 0:
-        sort_now[0] = 0
+    clear_substep_scratch(t, n_threads, counts, near_fast, fast_bits, sort_now)
     if t < n_slots:
         integrate_particle(t, x, v, accel, kind, scene, params, dt, semi_implicit, bad)
     else:
         s = t - n_slots
-        reduce_tool(s, tool_start, tool_slots, x, tool_force, pose_from_p, pose_to_p, alpha,
-                    weight, first_substep, force_out, torque_out, bad)
+        reduce_tool(s, tool_start, tool_slots, x_local, tool_force, pose_from_p, pose_from_q,
+                    pose_to_p, pose_to_q, alpha, weight, first_substep, force_out,
+                    torque_out, bad)
         stale[s] = 0
         nfast[s] = 0
+
+
+@wp.kernel
+def finish_then_keys(
+    n_slots: int,
+    x: wp.array[wp.vec3],
+    v: wp.array[wp.vec3],
+    accel: wp.array[wp.vec3],
+    kind: wp.array[wp.int32],
+    scene: wp.array[wp.int32],
+    params: wp.array[SceneParams],
+    dt: float,
+    semi_implicit: int,
+    tool_start: wp.array[wp.int32],
+    tool_slots: wp.array[wp.int32],
+    tool_force: wp.array[wp.vec3],
+    x_local: wp.array[wp.vec3],
+    pose_from_p: wp.array[wp.vec3],
+    pose_from_q: wp.array[wp.quat],
+    pose_to_p: wp.array[wp.vec3],
+    pose_to_q: wp.array[wp.quat],
+    alpha_done: float,
+    weight: float,
+    first_substep: int,
+    force_out: wp.array[wp.vec3],
+    torque_out: wp.array[wp.vec3],
+    bad: wp.array[wp.int32],
+    counts: wp.array[wp.int32],
+    stale_done: wp.array[wp.int32],
+    nfast_done: wp.array[wp.int32],
+    near_fast_done: wp.array[wp.int32],
+    fast_bits_done: wp.array[wp.uint32],
+    sort_now_done: wp.array[wp.int32],
+    nstate: wp.array[NeighbourState],
+    alpha: float,
+    inv_dt: float,
+    max_neighbours: int,
+    nnbr: wp.array[wp.int32],
+    x_built: wp.array[wp.vec3],
+    fast: wp.array[wp.int32],
+    stale: wp.array[wp.int32],
+    nfast: wp.array[wp.int32],
+    near_fast: wp.array[wp.int32],
+    fast_bits: wp.array[wp.uint32],
+    sort_now: wp.array[wp.int32],
+    mark_lanes: int,
+    n_threads: int,
+):
+    # finish_substep of one substep and grid_keys of the next in one launch (a launch a
+    # substep fewer; the paper scene is latency bound). dim (slots + scenes, mark_lanes).
+    # The two substeps' scratch (stale flags, fast counts, near-fast marks, fast bits, sort
+    # request) are separate sets, by substep parity: the finish clears the set it used
+    # (*_done) while the keys fill the other, which the finish before cleared. Each lane
+    # takes a FILLING particle's integrated position from its density pass's copy of x
+    # and v (nstate: not written here), so the lanes marking its cells need not wait for
+    # lane 0's store; the tool's sum places its particles from the pose (reduce_tool).
+    i, lane = wp.tid()
+    clear_substep_scratch(i * mark_lanes + lane, n_threads, counts, near_fast_done,
+                          fast_bits_done, sort_now_done)
+    if i >= n_slots:
+        if lane == 0:
+            s = i - n_slots
+            reduce_tool(s, tool_start, tool_slots, x_local, tool_force, pose_from_p,
+                        pose_from_q, pose_to_p, pose_to_q, alpha_done, weight,
+                        first_substep, force_out, torque_out, bad)
+            stale_done[s] = 0
+            nfast_done[s] = 0
+        return
+    ki = kind[i]
+    xi = wp.vec3(0.0)  # a TOOL particle's is placed from the pose by each lane
+    if ki == KIND_FILLING:
+        s = scene[i]
+        ns = nstate[i]
+        vi = wp.vec3(0.0)
+        xi, vi = integrated_motion(params[s], ns.x, ns.v, accel[i], dt, semi_implicit)
+        if lane == 0:
+            store_motion(i, s, xi, vi, x, v, bad)
+    elif ki == KIND_WALL:
+        xi = x[i]
+    if lane == 0:
+        slot_keys(i, x, v, x_local, x_built, kind, scene, params, pose_from_p, pose_from_q,
+                  pose_to_p, pose_to_q, alpha, inv_dt, max_neighbours, nnbr, stale, fast,
+                  nfast, near_fast, fast_bits, sort_now, mark_lanes)
+    if mark_lanes > 1:
+        mark_if_fast(i, lane, mark_lanes, xi, x_local, x_built, kind, scene, params,
+                     pose_from_p, pose_from_q, pose_to_p, pose_to_q, alpha, fast, near_fast)
 
 
 @wp.kernel

@@ -69,7 +69,7 @@ class _DensityCheck:
         self.checked = self.with_fast = self.sorted = 0
 
     def before_sort(self, solver: BatchedSolver) -> None:
-        self.sort_now = int(solver._arrays["sort_now"].numpy()[0])
+        self.sort_now = int(solver._scratch("sort_now", solver._substeps_done).numpy()[0])
         self.sorted += self.sort_now
 
     def after_density(self, solver: BatchedSolver) -> None:
@@ -121,7 +121,7 @@ def test_sorting_the_grid_every_substep_gives_the_same_bytes(device: str) -> Non
         sid = solver.add_scene(spec)
         for k in range(150):
             if force_sort:
-                solver._arrays["sort_now"].fill_(1)
+                solver._scratch_next("sort_now").fill_(1)
             solver.set_tool_pose(sid, paper_tool_path(geo, k), IDENTITY)
             solver.step()
         st = solver.read()[sid]

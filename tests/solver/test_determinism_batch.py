@@ -146,3 +146,28 @@ def test_fast_particles_cell_marks_shared_by_lanes_keep_the_bits(device: str,
         assert np.linalg.norm(st.tool_force) > 0.0
         snaps.append(_snapshot(st))
     assert snaps[0] == snaps[1]
+
+
+def test_a_step_of_substeps_is_as_many_steps_of_one(device: str) -> None:
+    # A step of S substeps finishes each substep in the launch that starts the next
+    # (finish_then_keys, with its scratch in the other parity's set); a step of one
+    # substep launches them apart. With the tool held still (its interpolated pose is then
+    # the pose itself), S steps of one substep and one step of S must give the same bytes.
+    # The lanes that share a fast particle's cell marks (CUDA's grid_keys) are taken here.
+    spec, geo = paper_scene()
+    pose = paper_tool_path(geo, 0, period=60)
+    runs = []
+    for substeps, lanes in ((1, 1), (4, 4)):
+        solver = BatchedSolver(dt=4e-5, substeps=substeps, device=device, scene_blocks=False)
+        solver._mark_lanes_choice = lanes
+        sid = solver.add_scene(spec)
+        solver.place_tool(sid, pose, (0.0, 0.0, 0.0, 1.0))
+        fast_seen = 0
+        for _ in range(48 // substeps):
+            solver.step()
+            fast_seen += int(solver.read_arrays(sid, "fast")["fast"].any())
+        st = solver.read()[sid]
+        runs.append((fast_seen, st.positions.tobytes() + st.velocities.tobytes()
+                     + st.bonded.tobytes() + st.touching_wall.tobytes()))
+    assert runs[1][0] > 0, "no fast particle: the keys' fast path went untested"
+    assert runs[0][1] == runs[1][1]

@@ -753,6 +753,10 @@ class BatchedSolver:
     def _substep_ops(self, parity: int, width: int) -> list:
         """The launches of one step (all substeps) as recorded commands, replayed cheaply.
 
+        A substep is keys, the grid sort (only when a scene rebuilds), density and forces;
+        each substep after the first starts with the launch that also finishes the one
+        before (finish_then_keys), and the step ends with finish_substep.
+
         Each op is a callable; kernels are Warp `Launch` records, so a CPU step pays no
         per-launch argument packing (~70 us a launch on the 2-core box, more than the small
         kernels themselves). The same ops are captured into the CUDA graph. width: the host

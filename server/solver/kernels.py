@@ -628,14 +628,32 @@ def list_density(
     # Eqn 6 over a valid epoch list: start (self, or a wall's static sum), then the list
     # in its recorded order; near a fast particle without the fast entries (those come
     # from the fast bits, wherever they are now).
+    # Software pipelined: the next entry's position and mass and the entry
+    # after it are loaded while this term is summed (a GPU thread issues in order: each
+    # entry waited for two dependent loads). Same terms in the same order.
     acc = start
     base = i * max_neighbours
+    last = p.slot_end - p.slot_offset - 1  # past the count an entry may be anything
+    top = max_neighbours - 1
+    j = p.slot_offset + wp.min(nbr[base] & LIST_SLOT_MASK, last)
+    e_next = nbr[base + wp.min(1, top)]
+    xj = x[j]
+    mj = mass[j]
     for k in range(count):
-        j = p.slot_offset + (nbr[base + k] & LIST_SLOT_MASK)
+        e_after = nbr[base + wp.min(k + 2, top)]
+        j_next = p.slot_offset + wp.min(e_next & LIST_SLOT_MASK, last)
+        xj_next = x[j_next]
+        mj_next = mass[j_next]
+        d = xi - xj
+        w = wp.max(p.h2 - wp.dot(d, d), 0.0)
         if skip_fast == 0:
-            acc += list_poly6(p, xi, x, mass, j)
+            acc += mj * w * w * w
         elif fast[j] == 0:
-            acc += list_poly6(p, xi, x, mass, j)
+            acc += mj * w * w * w
+        j = j_next
+        xj = xj_next
+        mj = mj_next
+        e_next = e_after
     return acc
 
 
@@ -1023,17 +1041,29 @@ def particle_forces(
     cached = list_bonds[i] == 1 and use_list and rebuilding == 0
     if use_list:
         nbase = i * max_neighbours
+        # software pipelined: the next entry's neighbour state and the entry
+        # after it are loaded while this pair's terms are computed (a GPU thread issues in
+        # order: each entry waited for two dependent loads); same pairs in the same order
+        last = p.slot_end - p.slot_offset - 1  # past the count an entry may be anything
+        top = max_neighbours - 1
+        e = nbr[nbase]
+        e_next = nbr[nbase + wp.min(1, top)]
+        ns = nstate[p.slot_offset + wp.min(e & LIST_SLOT_MASK, last)]
         for k in range(count):
-            e = nbr[nbase + k]
+            e_after = nbr[nbase + wp.min(k + 2, top)]
+            ns_next = nstate[p.slot_offset + wp.min(e_next & LIST_SLOT_MASK, last)]
             j = p.slot_offset + (e & LIST_SLOT_MASK)
             if near == 0 or fast[j] == 0:
                 df, touch, on = pair_terms(
-                    nstate[j], i, j, ki, xi, vi, pi, mui, kai, local_i, p, max_bonds, bonds_prev,
+                    ns, i, j, ki, xi, vi, pi, mui, kai, local_i, p, max_bonds, bonds_prev,
                     nbonds_prev, entry_bond(e, cached))
                 f += df
                 touching = touching | touch
                 update_entry(nbr, nbase + k, e, on == 1 and nb < max_bonds)
                 nb, dropped = record_bond(j, on, p, base, max_bonds, nb, dropped, bonds_next)
+            e = e_next
+            e_next = e_after
+            ns = ns_next
         list_bonds[i] = 1
     else:
         list_bonds[i] = 0

@@ -276,7 +276,7 @@ def slot_keys(
     sort_now: wp.array[wp.int32],
     mark_lanes: int,
 ):
-    # First of a substep, per slot (grid_keys; the keys phase of scene blocks): place TOOL particles
+    # First of a substep, per slot (grid_keys, finish_then_keys, scene blocks): place TOOL particles
     # from the pose; flag the particle FAST once it has moved more than half the skin since its
     # scene's lists were built, and keep it fast until the next epoch (a skipped list entry's bond
     # bit is then never read again). A fast particle sets its bit in the scene's fast bits (how the
@@ -1612,6 +1612,35 @@ def reduce_tool(
 
 
 @wp.func
+def finish_scene(
+    s: int,
+    tool_start: wp.array[wp.int32],
+    tool_slots: wp.array[wp.int32],
+    x_local: wp.array[wp.vec3],
+    tool_force: wp.array[wp.vec3],
+    pose_from_p: wp.array[wp.vec3],
+    pose_from_q: wp.array[wp.quat],
+    pose_to_p: wp.array[wp.vec3],
+    pose_to_q: wp.array[wp.quat],
+    alpha: float,
+    weight: float,
+    first_substep: int,
+    force_out: wp.array[wp.vec3],
+    torque_out: wp.array[wp.vec3],
+    bad: wp.array[wp.int32],
+    stale: wp.array[wp.int32],
+    nfast: wp.array[wp.int32],
+):
+    # A scene's end of substep: its tool force, and its stale flag and fast count cleared
+    # (any rebuild they asked for happened in this substep's density pass)
+    reduce_tool(s, tool_start, tool_slots, x_local, tool_force, pose_from_p, pose_from_q,
+                pose_to_p, pose_to_q, alpha, weight, first_substep, force_out, torque_out,
+                bad)
+    stale[s] = 0
+    nfast[s] = 0
+
+
+@wp.func
 def clear_substep_scratch(t: int, n_threads: int, counts: wp.array[wp.int32],
                           near_fast: wp.array[wp.int32], fast_bits: wp.array[wp.uint32],
                           sort_now: wp.array[wp.int32]):
@@ -1661,21 +1690,16 @@ def finish_substep(
     n_threads: int,
 ):
     # Last launch of a step (one launch fewer than two: the small scene is latency bound):
-    # threads below n_slots integrate FILLING; one thread per scene after them sums the
-    # tool force (tool positions are not moved here) and clears the scene's stale flag and
-    # fast count (any rebuild they asked for happened in this substep's density pass). All
-    # threads zero this substep's scratch (clear_substep_scratch).
+    # threads below n_slots integrate FILLING; one thread per scene after them finishes
+    # the scene (finish_scene). All threads zero this substep's scratch.
     t = wp.tid()
     clear_substep_scratch(t, n_threads, counts, near_fast, fast_bits, sort_now)
     if t < n_slots:
         integrate_particle(t, x, v, accel, kind, scene, params, dt, semi_implicit, bad)
     else:
-        s = t - n_slots
-        reduce_tool(s, tool_start, tool_slots, x_local, tool_force, pose_from_p, pose_from_q,
-                    pose_to_p, pose_to_q, alpha, weight, first_substep, force_out,
-                    torque_out, bad)
-        stale[s] = 0
-        nfast[s] = 0
+        finish_scene(t - n_slots, tool_start, tool_slots, x_local, tool_force, pose_from_p,
+                     pose_from_q, pose_to_p, pose_to_q, alpha, weight, first_substep,
+                     force_out, torque_out, bad, stale, nfast)
 
 
 @wp.kernel
@@ -1737,12 +1761,9 @@ def finish_then_keys(
                           fast_bits_done, sort_now_done)
     if i >= n_slots:
         if lane == 0:
-            s = i - n_slots
-            reduce_tool(s, tool_start, tool_slots, x_local, tool_force, pose_from_p,
-                        pose_from_q, pose_to_p, pose_to_q, alpha_done, weight,
-                        first_substep, force_out, torque_out, bad)
-            stale_done[s] = 0
-            nfast_done[s] = 0
+            finish_scene(i - n_slots, tool_start, tool_slots, x_local, tool_force,
+                         pose_from_p, pose_from_q, pose_to_p, pose_to_q, alpha_done, weight,
+                         first_substep, force_out, torque_out, bad, stale_done, nfast_done)
         return
     ki = kind[i]
     xi = wp.vec3(0.0)  # a TOOL particle's is placed from the pose by each lane

@@ -374,11 +374,9 @@ def scene_substep(
     for w in range(p.bit_offset + lane, p.bit_offset + p.bit_words, lanes):
         fast_bits[w] = wp.uint32(0)
     if lane == 0:
-        K.reduce_tool(s, tool_start, tool_slots, x_local, tool_f, pose_from_p, pose_from_q,
-                      pose_to_p, pose_to_q, alpha, weight, first_substep, force_out,
-                      torque_out, bad)
-        stale[s] = 0
-        nfast[s] = 0
+        K.finish_scene(s, tool_start, tool_slots, x_local, tool_f, pose_from_p, pose_from_q,
+                       pose_to_p, pose_to_q, alpha, weight, first_substep, force_out,
+                       torque_out, bad, stale, nfast)
     return scene_barrier(arrived, sense, stalled, s, blocks, phase, barrier_cfg)
 
 

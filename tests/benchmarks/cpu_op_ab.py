@@ -40,7 +40,10 @@ for name, mod in old_and_new(old_dir).items():
         s.step()
     s._upload_poses()
     parity = s._substeps_done % 2
-    solvers[name] = dict(zip(LABELS, s._ops.get(parity) or s._substep_ops(parity), strict=True))
+    # a substep's ops (since v13 by parity and host-thread width; before, by parity)
+    ops = (s._ops_for(parity, s._step_width()) if hasattr(s, "_ops_for")
+           else s._ops.get(parity) or s._substep_ops(parity))
+    solvers[name] = dict(zip(LABELS, ops, strict=True))
 # the same state in both: an op repeated on it costs what one substep's op costs
 times = {name: {label: [] for label in LABELS} for name in solvers}
 for _ in range(samples):

@@ -1754,8 +1754,9 @@ def finish_then_keys(
     # request) are separate sets, by substep parity: the finish clears the set it used
     # (*_done) while the keys fill the other, which the finish before cleared. Each lane
     # takes a FILLING particle's integrated position from its density pass's copy of x
-    # and v (nstate: not written here), so the lanes marking its cells need not wait for
-    # lane 0's store; the tool's sum places its particles from the pose (reduce_tool).
+    # and v (nstate: not written here; equal to x[i], v[i] because nothing moves a particle
+    # between the density pass and here), so the lanes marking its cells need not wait
+    # for lane 0's store; the tool's sum places its particles from the pose (reduce_tool).
     i, lane = wp.tid()
     clear_substep_scratch(i * mark_lanes + lane, n_threads, counts, near_fast_done,
                           fast_bits_done, sort_now_done)

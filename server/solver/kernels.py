@@ -606,9 +606,16 @@ def list_poly6(p: SceneParams, xi: wp.vec3, x: wp.array[wp.vec3], mass: wp.array
     # One list entry's eqn 6 term (unnormalised), branch-free: about a quarter of a list's
     # entries lie past h, a coin toss per entry for a branch. Shared by the serial and the
     # tiled pass, so their sums stay the same bits.
-    d = xi - x[j]
+    return poly6_term(p, xi, x[j], mass[j])
+
+
+@wp.func
+def poly6_term(p: SceneParams, xi: wp.vec3, xj: wp.vec3, mj: float) -> float:
+    # list_poly6's arithmetic on a neighbour's loaded position and mass (the serial list
+    # loop loads them an entry ahead): one expression for every list sum, the same bits
+    d = xi - xj
     w = wp.max(p.h2 - wp.dot(d, d), 0.0)
-    return mass[j] * w * w * w
+    return mj * w * w * w
 
 
 @wp.func
@@ -644,12 +651,10 @@ def list_density(
         j_next = p.slot_offset + wp.min(e_next & LIST_SLOT_MASK, last)
         xj_next = x[j_next]
         mj_next = mass[j_next]
-        d = xi - xj
-        w = wp.max(p.h2 - wp.dot(d, d), 0.0)
-        if skip_fast == 0:
-            acc += mj * w * w * w
+        if skip_fast == 0:  # fast[j] read only near a fast particle
+            acc += poly6_term(p, xi, xj, mj)
         elif fast[j] == 0:
-            acc += mj * w * w * w
+            acc += poly6_term(p, xi, xj, mj)
         j = j_next
         xj = xj_next
         mj = mj_next

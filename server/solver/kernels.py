@@ -1230,12 +1230,16 @@ def density_pressure_tiled(
     # inclusive scan over the lanes gives where its row starts, a second pass writes them.
     # Every branch depends on the particle only, so all lanes of a block take it together.
     t, lane = wp.tid()
-    i = order[t]
-    if kind[i] == KIND_EMPTY:
-        return
+    i = t  # slot order: consecutive blocks read consecutive slots' own arrays
+    # the slot's own loads together, before any branch, so they are in flight at once
+    ki = kind[i]
     s = scene[i]
-    p = params[s]
     xi = x[i]
+    count_i = nnbr[i]
+    e_next = nbr[i * max_neighbours + wp.min(lane, max_neighbours - 1)]
+    if ki == KIND_EMPTY:
+        return
+    p = params[s]
     acc = float(0.0)
     rebuild = scene_rebuilds(p, s, stale, nfast)
     mode = visit_mode(p, i, xi, rebuild, fast, near_fast)
@@ -1300,8 +1304,11 @@ def density_pressure_tiled(
         base = i * max_neighbours
         if lane == 0:
             acc = list_start(i, p, kind, mass, static_rho)  # as list_density
-        for k in range(lane, nnbr[i], lanes):
-            j = p.slot_offset + (nbr[base + k] & LIST_SLOT_MASK)
+        k = lane
+        while k < count_i:
+            j = p.slot_offset + (e_next & LIST_SLOT_MASK)
+            k = k + lanes
+            e_next = nbr[base + wp.min(k, max_neighbours - 1)]  # the next round's entry
             if near == 0 or fast[j] == 0:
                 acc += list_poly6(p, xi, x, mass, j)
     if mode[2] == 1:
@@ -1353,29 +1360,32 @@ def forces_tiled(
     # scan (a walk re-checks only the bond rule of its row in a second pass), so bond lists
     # match the serial pass; force by tile_sum.
     t, lane = wp.tid()
-    i = order[t]
+    i = t  # slot order: consecutive blocks read consecutive slots' own arrays
+    # the slot's own loads together, before any branch, so they are in flight at once
     ki = kind[i]
-    if ki != KIND_FILLING and ki != KIND_TOOL:
-        return
     s = scene[i]
-    p = params[s]
     xi = x[i]
     count = nnbr[i]
+    vi = v[i]
+    pi = pressure[i]
+    mui = viscosity[i]
+    kai = k_adhesion[i]
+    listed = list_bonds[i]
+    e_next = nbr[i * max_neighbours + wp.min(lane, max_neighbours - 1)]
+    if ki != KIND_FILLING and ki != KIND_TOOL:
+        return
+    p = params[s]
     rebuilding = scene_rebuilds(p, s, stale, nfast)
     mode = visit_mode(p, i, xi, rebuilding, fast, near_fast)
     near = mode[1]
     skip = mode[0] * p.epoch_grid  # a small scene's fast particle skips the fast ones
     use_list = mode[0] == 0 and count <= max_neighbours
-    vi = v[i]
-    pi = pressure[i]
-    mui = viscosity[i]
-    kai = k_adhesion[i]
     local_i = i - p.slot_offset
     f = wp.vec3(0.0)
     touching = int(0)
     nb = int(0)  # bonds found so far, all lanes agree
     base = i * max_bonds
-    cached = list_bonds[i] == 1 and use_list and rebuilding == 0
+    cached = listed == 1 and use_list and rebuilding == 0
     if use_list:
         nbase = i * max_neighbours
         for r0 in range(0, count, lanes):
@@ -1383,8 +1393,10 @@ def forces_tiled(
             on = int(0)
             j = int(0)
             e = int(0)
+            e_now = e_next
+            e_next = nbr[nbase + wp.min(k + lanes, max_neighbours - 1)]  # the next round's
             if k < count:
-                e = nbr[nbase + k]
+                e = e_now
                 j = p.slot_offset + (e & LIST_SLOT_MASK)
             if k < count and (near == 0 or fast[j] == 0):
                 df, touch, on_k = pair_terms(

@@ -424,6 +424,9 @@ class BatchedSolver:
         )
         a["tool_start"] = wp.array(np.asarray(tool_start, np.int32), dtype=wp.int32, device=dev)
         nsc = max(len(order), 1)
+        # a scene's tool sum split over threads: their partial sums, and who has arrived
+        a["tool_partial"] = wp.zeros(2 * K.TOOL_LANES_MAX * nsc, dtype=wp.vec3, device=dev)
+        a["tool_arrived"] = wp.zeros(nsc, dtype=wp.int32, device=dev)
         a["pose_from_p"] = wp.zeros(nsc, dtype=wp.vec3, device=dev)
         a["pose_from_q"] = wp.zeros(nsc, dtype=wp.quat, device=dev)
         a["pose_to_p"] = wp.zeros(nsc, dtype=wp.vec3, device=dev)
@@ -826,7 +829,7 @@ class BatchedSolver:
                     semi, a["tool_start"], a["tool_slots"], a["tool_f"], a["x_local"],
                     a["pose_from_p"], a["pose_from_q"], a["pose_to_p"], a["pose_to_q"],
                     alpha, 1.0 / self.substeps, first, a["force_out"], a["torque_out"],
-                    a["bad"], a["counts"], *sc]
+                    a["bad"], a["tool_partial"], a["tool_arrived"], a["counts"], *sc]
 
         def keys_inputs(g: int, alpha: float) -> list:
             # grid_keys' inputs after the pose arrays (finish_then_keys' last ones)
@@ -863,8 +866,9 @@ class BatchedSolver:
                 a["nnbr"], a["list_bonds"], self.max_bonds, bp, np_, bn, nn, a["overflow"],
                 a["accel"], a["tool_f"], a["flags"], a["nstate"]]))
         last = parity + self.substeps - 1
-        ops.append(rec(K.finish_substep, finish_threads, [
-            *finish_inputs(last, 1.0, 1 if self.substeps == 1 else 0), finish_threads]))
+        ops.append(rec(K.finish_substep, (finish_threads, mark_lanes), [
+            *finish_inputs(last, 1.0, 1 if self.substeps == 1 else 0), mark_lanes,
+            finish_threads * mark_lanes]))
         return ops
 
     @property
@@ -948,7 +952,8 @@ class BatchedSolver:
             a["sort_now"], a["keys"], a["counts"], a["first"], a["order"], a["scan_part"],
             a["nbr"], a["nnbr"], a["list_bonds"], a["bonds0"], a["nb0"], a["bonds1"],
             a["nb1"], a["overflow"], a["tool_f"], a["flags"], a["tool_start"],
-            a["tool_slots"], a["force_out"], a["torque_out"], a["bad"], a["arrived"],
+            a["tool_slots"], a["force_out"], a["torque_out"], a["bad"], a["tool_partial"],
+            a["tool_arrived"], a["arrived"],
             a["sense"], a["stalled"], a["barrier_cfg"], a["claimed"], a["nstate"]],
             device=self.device, record_cmd=True).launch
 

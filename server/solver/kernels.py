@@ -1171,6 +1171,9 @@ TILE_LANES_MAX = 32  # lane_place: a bit a lane in a 32-bit word
 # extra threads cost more than the tail they cut)
 MARK_LANES = 8
 MARK_LANES_MAX_SLOTS = 32768
+# the most threads a scene's tool force is summed over (finish_scene): partial sums a
+# scene in tool_partial
+TOOL_LANES_MAX = wp.constant(8)
 
 
 @wp.func
@@ -1575,9 +1578,74 @@ def integrate_particle(
     store_motion(i, s, xi, vi, x, v, bad)
 
 
+@wp.func_native("""
+#if defined(__CUDA_ARCH__)
+__threadfence();
+#endif
+""")
+def fence_writes():
+    """CUDA: this thread's writes before it are seen by every thread before its writes
+    after it (a no-op on the CPU, where the lanes of a launch run one after another)."""
+    ...
+
+
+@wp.func_native("""
+#if defined(__CUDA_ARCH__)
+const float* at = reinterpret_cast<const float*>(&a.data[i]);
+return wp::vec3(__ldcg(at), __ldcg(at + 1), __ldcg(at + 2));
+#else
+return a.data[i];
+#endif
+""")
+def load_shared_vec3(a: wp.array[wp.vec3], i: int) -> wp.vec3:
+    """a[i] as the GPU's L2 holds it (not an SM's L1 copy): another thread's write."""
+    ...
+
+
+@wp.func
+def tool_group_sum(
+    s: int,
+    group: int,
+    groups: int,
+    tool_start: wp.array[wp.int32],
+    tool_slots: wp.array[wp.int32],
+    x_local: wp.array[wp.vec3],
+    tool_force: wp.array[wp.vec3],
+    pose: wp.transform,
+    origin: wp.vec3,
+):
+    # (force, torque) of scene s's tool particles group, group + groups, ... in order,
+    # eight at a time in straight-line code (a constant range is unrolled), so that their
+    # loads are in flight together. A tool particle's position is its placement at this
+    # pose (tool_place's arithmetic, so x[i]'s bits): the keys of the next substep may be
+    # moving x[i] in the same launch (finish_then_keys).
+    fs = wp.vec3(0.0)
+    ts = wp.vec3(0.0)
+    end = tool_start[s + 1]
+    t = tool_start[s] + group
+    while t < end:
+        for k in range(8):
+            c = t + k * groups
+            if c < end:
+                i = tool_slots[c]
+                fi = tool_force[i]
+                fs += fi
+                ts += wp.cross(wp.transform_point(pose, x_local[i]) - origin, fi)
+        t += 8 * groups
+    return fs, ts
+
+
+@wp.func
+def tool_sum_lanes(lanes: int) -> int:
+    # the threads of a scene's row that share its tool sum
+    return wp.min(lanes, TOOL_LANES_MAX)
+
+
 @wp.func
 def reduce_tool(
     s: int,
+    lane: int,
+    lanes: int,
     tool_start: wp.array[wp.int32],
     tool_slots: wp.array[wp.int32],
     x_local: wp.array[wp.vec3],
@@ -1592,32 +1660,33 @@ def reduce_tool(
     force_out: wp.array[wp.vec3],
     torque_out: wp.array[wp.vec3],
     bad: wp.array[wp.int32],
-):
-    # One thread per scene sums its tool particles in a fixed order: deterministic. Eight
-    # at a time in straight-line code (a constant range is unrolled), so their loads are in
-    # flight together: one at a time, the chain of dependent loads was the finish
-    # kernel's tail on the GPU. Same order of sums, same bits. A tool particle's position
-    # is its placement at this pose (tool_place's arithmetic, so x[i]'s bits): the keys of
-    # the next substep may be moving x[i] in the same launch (finish_then_keys).
+    tool_partial: wp.array[wp.vec3],
+    tool_arrived: wp.array[wp.int32],
+) -> int:
+    # Scene s's tool force and torque in TOOL_LANES_MAX partial sums (partial g: the tool
+    # particles g, g + TOOL_LANES_MAX, ...), shared by `lanes` threads (<= TOOL_LANES_MAX);
+    # the last thread to arrive adds the partials in order. The same sums in the same
+    # order however many threads share them, whichever comes last: the same bits (one
+    # thread's serial sum of the 42 tool particles of the paper scene was ~5 us of a 48 us
+    # substep on an H100). Returns 1 in the thread that finished the scene.
     pose = tool_pose_at(s, pose_from_p, pose_from_q, pose_to_p, pose_to_q, alpha)
     origin = wp.lerp(pose_from_p[s], pose_to_p[s], alpha)
-    fs = wp.vec3(0.0)
-    ts = wp.vec3(0.0)
-    t = tool_start[s]
-    end = tool_start[s + 1]
-    while t + 8 <= end:
-        for k in range(8):
-            i = tool_slots[t + k]
-            fi = tool_force[i]
-            fs += fi
-            ts += wp.cross(wp.transform_point(pose, x_local[i]) - origin, fi)
-        t += 8
-    while t < end:
-        i = tool_slots[t]
-        fi = tool_force[i]
-        fs += fi
-        ts += wp.cross(wp.transform_point(pose, x_local[i]) - origin, fi)
-        t += 1
+    at = 2 * s * TOOL_LANES_MAX
+    for g in range(lane, TOOL_LANES_MAX, lanes):
+        fg, tg = tool_group_sum(s, g, TOOL_LANES_MAX, tool_start, tool_slots, x_local,
+                                tool_force, pose, origin)
+        tool_partial[at + 2 * g] = fg
+        tool_partial[at + 2 * g + 1] = tg
+    fence_writes()  # the partials out before the arrival that lets a thread read them
+    if wp.atomic_add(tool_arrived, s, 1) != lanes - 1:
+        return 0
+    fence_writes()
+    tool_arrived[s] = 0  # for the next substep (its threads start after this launch)
+    fs = load_shared_vec3(tool_partial, at)
+    ts = load_shared_vec3(tool_partial, at + 1)
+    for k in range(1, TOOL_LANES_MAX):  # unrolled: the partials' loads together
+        fs += load_shared_vec3(tool_partial, at + 2 * k)
+        ts += load_shared_vec3(tool_partial, at + 2 * k + 1)
     if not (finite3(fs) and finite3(ts)):
         bad[s] = 1
     if first_substep == 1:
@@ -1626,11 +1695,14 @@ def reduce_tool(
     else:
         force_out[s] = force_out[s] + fs * weight
         torque_out[s] = torque_out[s] + ts * weight
+    return 1
 
 
 @wp.func
 def finish_scene(
     s: int,
+    lane: int,
+    lanes: int,
     tool_start: wp.array[wp.int32],
     tool_slots: wp.array[wp.int32],
     x_local: wp.array[wp.vec3],
@@ -1645,16 +1717,19 @@ def finish_scene(
     force_out: wp.array[wp.vec3],
     torque_out: wp.array[wp.vec3],
     bad: wp.array[wp.int32],
+    tool_partial: wp.array[wp.vec3],
+    tool_arrived: wp.array[wp.int32],
     stale: wp.array[wp.int32],
     nfast: wp.array[wp.int32],
 ):
-    # A scene's end of substep: its tool force, and its stale flag and fast count cleared
-    # (any rebuild they asked for happened in this substep's density pass)
-    reduce_tool(s, tool_start, tool_slots, x_local, tool_force, pose_from_p, pose_from_q,
-                pose_to_p, pose_to_q, alpha, weight, first_substep, force_out, torque_out,
-                bad)
-    stale[s] = 0
-    nfast[s] = 0
+    # A scene's end of substep, by `lanes` of its threads: its tool force, and its stale
+    # flag and fast count cleared (any rebuild they asked for happened in this substep's
+    # density pass)
+    if reduce_tool(s, lane, lanes, tool_start, tool_slots, x_local, tool_force, pose_from_p,
+                   pose_from_q, pose_to_p, pose_to_q, alpha, weight, first_substep,
+                   force_out, torque_out, bad, tool_partial, tool_arrived) == 1:
+        stale[s] = 0
+        nfast[s] = 0
 
 
 @wp.func
@@ -1698,25 +1773,32 @@ def finish_substep(
     force_out: wp.array[wp.vec3],
     torque_out: wp.array[wp.vec3],
     bad: wp.array[wp.int32],
+    tool_partial: wp.array[wp.vec3],
+    tool_arrived: wp.array[wp.int32],
     counts: wp.array[wp.int32],
     stale: wp.array[wp.int32],
     nfast: wp.array[wp.int32],
     near_fast: wp.array[wp.int32],
     fast_bits: wp.array[wp.uint32],
     sort_now: wp.array[wp.int32],
+    lanes: int,
     n_threads: int,
 ):
     # Last launch of a step (one launch fewer than two: the small scene is latency bound):
-    # threads below n_slots integrate FILLING; one thread per scene after them finishes
-    # the scene (finish_scene). All threads zero this substep's scratch.
-    t = wp.tid()
-    clear_substep_scratch(t, n_threads, counts, near_fast, fast_bits, sort_now)
-    if t < n_slots:
-        integrate_particle(t, x, v, accel, kind, scene, params, dt, semi_implicit, bad)
-    else:
-        finish_scene(t - n_slots, tool_start, tool_slots, x_local, tool_force, pose_from_p,
-                     pose_from_q, pose_to_p, pose_to_q, alpha, weight, first_substep,
-                     force_out, torque_out, bad, stale, nfast)
+    # dim (slots + scenes, lanes). Lane 0 of a slot integrates FILLING; the rows after
+    # the slots finish one scene each (finish_scene, up to TOOL_LANES_MAX lanes). All
+    # threads zero this substep's scratch.
+    i, lane = wp.tid()
+    clear_substep_scratch(i * lanes + lane, n_threads, counts, near_fast, fast_bits,
+                          sort_now)
+    if i < n_slots:
+        if lane == 0:
+            integrate_particle(i, x, v, accel, kind, scene, params, dt, semi_implicit, bad)
+    elif lane < tool_sum_lanes(lanes):
+        finish_scene(i - n_slots, lane, tool_sum_lanes(lanes), tool_start, tool_slots,
+                     x_local, tool_force, pose_from_p, pose_from_q, pose_to_p, pose_to_q,
+                     alpha, weight, first_substep, force_out, torque_out, bad, tool_partial,
+                     tool_arrived, stale, nfast)
 
 
 @wp.kernel
@@ -1744,6 +1826,8 @@ def finish_then_keys(
     force_out: wp.array[wp.vec3],
     torque_out: wp.array[wp.vec3],
     bad: wp.array[wp.int32],
+    tool_partial: wp.array[wp.vec3],
+    tool_arrived: wp.array[wp.int32],
     counts: wp.array[wp.int32],
     stale_done: wp.array[wp.int32],
     nfast_done: wp.array[wp.int32],
@@ -1778,10 +1862,11 @@ def finish_then_keys(
     clear_substep_scratch(i * mark_lanes + lane, n_threads, counts, near_fast_done,
                           fast_bits_done, sort_now_done)
     if i >= n_slots:
-        if lane == 0:
-            finish_scene(i - n_slots, tool_start, tool_slots, x_local, tool_force,
-                         pose_from_p, pose_from_q, pose_to_p, pose_to_q, alpha_done, weight,
-                         first_substep, force_out, torque_out, bad, stale_done, nfast_done)
+        if lane < tool_sum_lanes(mark_lanes):
+            finish_scene(i - n_slots, lane, tool_sum_lanes(mark_lanes), tool_start,
+                         tool_slots, x_local, tool_force, pose_from_p, pose_from_q,
+                         pose_to_p, pose_to_q, alpha_done, weight, first_substep, force_out,
+                         torque_out, bad, tool_partial, tool_arrived, stale_done, nfast_done)
         return
     ki = kind[i]
     xi = wp.vec3(0.0)  # a TOOL particle's is placed from the pose by each lane

@@ -306,6 +306,8 @@ def scene_substep(
     force_out: wp.array[wp.vec3],
     torque_out: wp.array[wp.vec3],
     bad: wp.array[wp.int32],
+    tool_partial: wp.array[wp.vec3],
+    tool_arrived: wp.array[wp.int32],
     arrived: wp.array[wp.int32],
     sense: wp.array[wp.int32],
     stalled: wp.array[wp.int32],
@@ -373,10 +375,14 @@ def scene_substep(
         near_fast[c] = 0
     for w in range(p.bit_offset + lane, p.bit_offset + p.bit_words, lanes):
         fast_bits[w] = wp.uint32(0)
-    if lane == 0:
-        K.finish_scene(s, tool_start, tool_slots, x_local, tool_f, pose_from_p, pose_from_q,
-                       pose_to_p, pose_to_q, alpha, weight, first_substep, force_out,
-                       torque_out, bad, stale, nfast)
+    # the tool sum over the lanes that may share it (CUDA: real atomics; a CPU scene's
+    # blocks run at once on host threads, where one lane sums)
+    tool_lanes = K.tool_sum_lanes(atomic_lanes)
+    if lane < tool_lanes:
+        K.finish_scene(s, lane, tool_lanes, tool_start, tool_slots, x_local, tool_f,
+                       pose_from_p, pose_from_q, pose_to_p, pose_to_q, alpha, weight,
+                       first_substep, force_out, torque_out, bad, tool_partial, tool_arrived,
+                       stale, nfast)
     return scene_barrier(arrived, sense, stalled, s, blocks, phase, barrier_cfg)
 
 
@@ -445,6 +451,8 @@ def scene_steps(
     force_out: wp.array[wp.vec3],
     torque_out: wp.array[wp.vec3],
     bad: wp.array[wp.int32],
+    tool_partial: wp.array[wp.vec3],
+    tool_arrived: wp.array[wp.int32],
     arrived: wp.array[wp.int32],
     sense: wp.array[wp.int32],
     stalled: wp.array[wp.int32],
@@ -489,6 +497,6 @@ def scene_steps(
             stale, unsorted, fast, nfast, near_fast, fast_bits, sort_now, keys, counts, first,
             order, scan_part, nbr, nnbr, list_bonds, bonds_prev, nb_prev, bonds_next, nb_next,
             overflow, tool_f, flags, tool_start, tool_slots, force_out, torque_out, bad,
-            arrived, sense, stalled, barrier_cfg, claimed, nstate)
+            tool_partial, tool_arrived, arrived, sense, stalled, barrier_cfg, claimed, nstate)
     if thread == 0 and stalled[s] != 0:
         bad[s] = 1  # a barrier gave up: this step's results are void (the solver says why)

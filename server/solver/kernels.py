@@ -600,6 +600,18 @@ def rebuild_neighbours(
     return acc, count, static_sum
 
 
+@wp.func_native("""
+#if defined(__CUDA_ARCH__)
+return 0;
+#else
+return 1;
+#endif
+""")
+def on_host() -> int:
+    """1 in the CPU build of a kernel, 0 in the GPU's (a constant each compiler folds)."""
+    ...
+
+
 @wp.func
 def list_poly6(p: SceneParams, xi: wp.vec3, x: wp.array[wp.vec3], mass: wp.array[float],
                j: int) -> float:
@@ -635,30 +647,45 @@ def list_density(
     # Eqn 6 over a valid epoch list: start (self, or a wall's static sum), then the list
     # in its recorded order; near a fast particle without the fast entries (those come
     # from the fast bits, wherever they are now).
-    # Software pipelined: the next entry's position and mass and the entry
-    # after it are loaded while this term is summed (a GPU thread issues in order: each
-    # entry waited for two dependent loads). Same terms in the same order.
+    # On the CPU software pipelined: the next entry's position and mass and the entry
+    # after it are loaded while this term is summed; a GPU thread loads each in turn (as
+    # particle_forces' list loop). Same terms in the same order.
+    ahead = on_host()
     acc = start
     base = i * max_neighbours
     last = p.slot_end - p.slot_offset - 1  # past the count an entry may be anything
     top = max_neighbours - 1
-    j = p.slot_offset + wp.min(nbr[base] & LIST_SLOT_MASK, last)
-    e_next = nbr[base + wp.min(1, top)]
-    xj = x[j]
-    mj = mass[j]
+    e = nbr[base]
+    e_next = e
+    xj = wp.vec3(0.0)
+    mj = float(0.0)
+    if ahead == 1:
+        e_next = nbr[base + wp.min(1, top)]
+        j0 = p.slot_offset + wp.min(e & LIST_SLOT_MASK, last)
+        xj = x[j0]
+        mj = mass[j0]
     for k in range(count):
-        e_after = nbr[base + wp.min(k + 2, top)]
-        j_next = p.slot_offset + wp.min(e_next & LIST_SLOT_MASK, last)
-        xj_next = x[j_next]
-        mj_next = mass[j_next]
+        j = p.slot_offset + (e & LIST_SLOT_MASK)
+        e_after = e
+        xj_next = xj
+        mj_next = mj
+        if ahead == 1:
+            e_after = nbr[base + wp.min(k + 2, top)]
+            j_next = p.slot_offset + wp.min(e_next & LIST_SLOT_MASK, last)
+            xj_next = x[j_next]
+            mj_next = mass[j_next]
+        else:
+            xj = x[j]
+            mj = mass[j]
+            e_next = nbr[base + wp.min(k + 1, top)]
         if skip_fast == 0:  # fast[j] read only near a fast particle
             acc += poly6_term(p, xi, xj, mj)
         elif fast[j] == 0:
             acc += poly6_term(p, xi, xj, mj)
-        j = j_next
+        e = e_next
+        e_next = e_after
         xj = xj_next
         mj = mj_next
-        e_next = e_after
     return acc
 
 
@@ -1046,18 +1073,29 @@ def particle_forces(
     cached = list_bonds[i] == 1 and use_list and rebuilding == 0
     if use_list:
         nbase = i * max_neighbours
-        # software pipelined: the next entry's neighbour state and the entry
-        # after it are loaded while this pair's terms are computed (a GPU thread issues in
-        # order: each entry waited for two dependent loads); same pairs in the same order
+        # on the CPU software pipelined: the next entry's neighbour state and the entry
+        # after it are loaded while this pair's terms are computed (1.03-1.12x there); a
+        # GPU thread, with fewer registers to hold them, loads each entry's state in turn
+        # (scene blocks at batch32 1.03x faster so, H200). Same pairs in the same order.
+        ahead = on_host()
         last = p.slot_end - p.slot_offset - 1  # past the count an entry may be anything
         top = max_neighbours - 1
         e = nbr[nbase]
-        e_next = nbr[nbase + wp.min(1, top)]
-        ns = nstate[p.slot_offset + wp.min(e & LIST_SLOT_MASK, last)]
+        e_next = e
+        ns = NeighbourState()
+        if ahead == 1:
+            e_next = nbr[nbase + wp.min(1, top)]
+            ns = nstate[p.slot_offset + wp.min(e & LIST_SLOT_MASK, last)]
         for k in range(count):
-            e_after = nbr[nbase + wp.min(k + 2, top)]
-            ns_next = nstate[p.slot_offset + wp.min(e_next & LIST_SLOT_MASK, last)]
             j = p.slot_offset + (e & LIST_SLOT_MASK)
+            e_after = e
+            ns_next = ns
+            if ahead == 1:
+                e_after = nbr[nbase + wp.min(k + 2, top)]
+                ns_next = nstate[p.slot_offset + wp.min(e_next & LIST_SLOT_MASK, last)]
+            else:
+                ns = nstate[j]
+                e_next = nbr[nbase + wp.min(k + 1, top)]
             if near == 0 or fast[j] == 0:
                 df, touch, on = pair_terms(
                     ns, i, j, ki, xi, vi, pi, mui, kai, local_i, p, max_bonds, bonds_prev,

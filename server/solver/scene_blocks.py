@@ -336,32 +336,35 @@ def scene_substep(
                            sense, stalled, barrier_cfg)
         if lane == 0:
             unsorted[s] = 0  # every lane read it before the sort's barriers
-    end = first[p.cell_offset + p.nx * p.ny * p.nz]  # past the scene's sorted slots
-    # Density, forces and integration: each lane takes strided pieces (chunk 0: CUDA,
-    # neighbouring threads on neighbouring slots) or claims runs of `chunk` slots from
-    # the pass's counter (host threads: a core that runs slower, or starts later, takes
-    # fewer). Each particle's sums are its own, whoever works it: same bits.
+    # Density, forces and integration in slot order: each lane takes strided pieces
+    # (chunk 0: CUDA, neighbouring threads on neighbouring slots) or claims runs of
+    # `chunk` slots from the pass's counter (host threads: a core that runs slower, or
+    # starts later, takes fewer). Slot order, not the grid's: a scene's slots are grouped
+    # by kind, so a warp's threads take the same path (walls leave the forces pass at
+    # once); in cell order half a warp's threads sat idle (H100, Nsight Compute: 14 of 32
+    # active; batch32 1.06-1.07x in slot order). Each particle's sums are its own,
+    # whoever works it: same bits.
     stride = lanes
     if chunk > 0:
         stride = 1
     q0 = int(piece_start(claimed, 3 * s, lo, lane, chunk))
-    while q0 < end:
-        for q in range(q0, piece_stop(q0, end, chunk), stride):
-            K.particle_density(order[q], x, kind, mass, rest_density, k_pressure, scene,
+    while q0 < hi:
+        for q in range(q0, piece_stop(q0, hi, chunk), stride):
+            K.particle_density(q, x, kind, mass, rest_density, k_pressure, scene,
                                params, order, first, stale, fast, nfast, near_fast,
                                fast_bits, max_neighbours, nbr, nnbr, x_built, static_rho,
                                rho, volume, pressure, v, viscosity, k_adhesion, nstate)
-        q0 = next_piece(claimed, 3 * s, lo, end, chunk)
+        q0 = next_piece(claimed, 3 * s, lo, hi, chunk)
     phase = scene_barrier(arrived, sense, stalled, s, blocks, phase, barrier_cfg)
     q0 = piece_start(claimed, 3 * s + 1, lo, lane, chunk)
-    while q0 < end:
-        for q in range(q0, piece_stop(q0, end, chunk), stride):
-            K.particle_forces(order[q], x, v, kind, mass, k_adhesion, viscosity, rho, volume,
+    while q0 < hi:
+        for q in range(q0, piece_stop(q0, hi, chunk), stride):
+            K.particle_forces(q, x, v, kind, mass, k_adhesion, viscosity, rho, volume,
                               pressure, scene, params, order, first, stale, fast, nfast,
                               near_fast, fast_bits, max_neighbours, nbr, nnbr, list_bonds,
                               max_bonds, bonds_prev, nbonds_prev, bonds_next, nbonds_next,
                               overflow, overflow_row, accel, tool_f, flags, nstate)
-        q0 = next_piece(claimed, 3 * s + 1, lo, end, chunk)
+        q0 = next_piece(claimed, 3 * s + 1, lo, hi, chunk)
     phase = scene_barrier(arrived, sense, stalled, s, blocks, phase, barrier_cfg)
     # finish: integrate, sum the tool force, clear the scene's per-substep scratch (nobody
     # reads it after the forces pass; the counts are zero again after any sort)

@@ -47,6 +47,14 @@ def stability_bounds(
         nu_max = float(np.max(nu))
     else:
         nu_max = 0.0
+    if not (math.isfinite(v_max) and math.isfinite(a_meas)):
+        # inf or NaN in the filling's motion: no dt is stable (NaN compares false with
+        # every bound, so without this a NaN scene read as ok)
+        return StabilityReport(
+            dt=dt, dt_max=0.0, dt_cfl=0.0, dt_force=0.0, dt_viscous=0.0, wave_speed=c,
+            v_max=v_max, a_max=a_max, ok=False,
+            warnings=[f"non-finite filling velocity or acceleration (v_max {v_max}, a_max "
+                      f"{a_meas}): no time step is stable; the scene will blow up"])
     inf = float("inf")
     dt_cfl = CFL_FACTOR * h / (c + v_max) if (c + v_max) > 0 else inf
     dt_force = FORCE_FACTOR * math.sqrt(h / a_max) if a_max > 0 else inf

@@ -59,6 +59,20 @@ def test_stability_warns_for_large_dt(device: str) -> None:
     assert not rep.ok and rep.dt_cfl == pytest.approx(0.4 * H / 20.0, rel=1e-3)
 
 
+@pytest.mark.parametrize("bad_value", [np.inf, np.nan])
+def test_stability_names_non_finite_motion(device: str, bad_value: float) -> None:
+    # a NaN velocity compares false with every bound: it must still read as unstable
+    spec = _spec()
+    spec.velocities = np.zeros((125, 3), np.float32)
+    spec.velocities[60, 0] = bad_value
+    solver = BatchedSolver(dt=5e-5, device=device)
+    with pytest.warns(RuntimeWarning, match="non-finite filling velocity"):
+        sid = solver.add_scene(spec)
+    rep = solver.stability(sid)
+    assert not rep.ok and rep.dt_max == 0.0
+    assert "no time step is stable" in rep.warnings[0]
+
+
 def test_blowup_names_the_scene_and_others_survive(device: str) -> None:
     solver = BatchedSolver(dt=5e-5, device=device, blowup_check_every=1)
     good = solver.add_scene(_spec())

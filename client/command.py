@@ -11,13 +11,12 @@ import argparse
 import json
 import math
 import os
-import signal
 import sys
-import threading
 from pathlib import Path
 from typing import Any
 
 from fillsim.arguments import endpoint, number, whole_number, zenoh_config_file
+from fillsim.stop_flag import StopFlag, stop_on_signals
 
 from .coupling import CouplingGains, UnsafeCoupling
 from .devices import ADAPTERS, DeviceUnavailable, make_device
@@ -270,9 +269,8 @@ def run(args: argparse.Namespace) -> int:
 
         recorder = PoseRecorder(args.record)
         client.recorder = recorder
-    stop = threading.Event()
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    stop = StopFlag()  # a signal handler may set it (threading.Event's lock can deadlock)
+    stop_on_signals(stop)
     watcher = None
     if getattr(args, "hub_jwt", None):
         from .hub import SessionWatcher

@@ -21,6 +21,8 @@ from typing import Any
 import numpy as np
 from fillsim.schemas.wire import FORCE_ENDED, FORCE_PAUSED, FORCE_POSE_CLAMPED, encode_pose
 
+from fillsim.stop_flag import StopFlag
+
 from .contact import ContactModel, Proxy
 from .coupling import CouplingGains, check_gains
 from .devices.base import Device
@@ -288,7 +290,7 @@ class HapticClient:
     def run(
         self,
         duration_s: float | None = None,
-        stop: threading.Event | None = None,
+        stop: threading.Event | StopFlag | None = None,
         on_status: Callable[[dict[str, Any]], None] | None = None,
         status_every_s: float = 0.25,
         until: Callable[[HapticClient], bool] | None = None,

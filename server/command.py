@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 from fillsim.server.worker.run_worker import add_tuning_arguments
 
 from fillsim.arguments import endpoint, port, zenoh_config_file
+from fillsim.stop_flag import StopFlag, stop_on_signals
 
 if TYPE_CHECKING:
     from fillsim.server.settings import Settings
@@ -192,9 +193,8 @@ def run(args: argparse.Namespace) -> int:
 def _wait_for_signal(failed: threading.Event) -> int:
     """Until SIGTERM/SIGINT (0), or 1 if the worker fails to start: a worker-only process
     without its worker would look alive to systemd while serving nothing."""
-    stop = threading.Event()
-    for sig in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(sig, lambda *_: stop.set())
+    stop = StopFlag()  # a signal handler may set it (threading.Event's lock can deadlock)
+    stop_on_signals(stop)
     print("fillsim: worker running; SIGTERM or Ctrl-C stops it", flush=True)
     while not stop.wait(0.5):
         if failed.is_set():

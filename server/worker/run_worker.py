@@ -9,10 +9,9 @@ from __future__ import annotations
 
 import argparse
 import logging
-import signal
-import threading
 
 from fillsim.arguments import endpoint, number, whole_number, zenoh_config_file
+from fillsim.stop_flag import StopFlag, stop_on_signals
 from fillsim.zenoh_session import open_session
 
 from .settings import (
@@ -69,9 +68,8 @@ def run(args: argparse.Namespace) -> int:
     settings = WorkerSettings(tick_hz=args.tick_hz, substeps=args.substeps,
                               max_sessions=args.max_sessions, scale=args.scale,
                               solver_shape=args.solver_shape)
-    stop = threading.Event()
-    for sig in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(sig, lambda *_: stop.set())
+    stop = StopFlag()  # a signal handler may set it (threading.Event's lock can deadlock)
+    stop_on_signals(stop)
     z = open_session(args.mode, args.connect, args.listen, args.config)
     worker = Worker(z, args.lab, args.worker_id, device=args.device, settings=settings)
     try:

@@ -17,6 +17,7 @@ import threading
 import time
 
 import pytest
+
 from fillsim.stop_flag import StopFlag, stop_on_signals
 
 CHILD = """

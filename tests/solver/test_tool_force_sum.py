@@ -19,8 +19,9 @@ def test_tool_force_and_torque_are_the_sums_over_its_particles(device: str, lane
                                                                ) -> None:
     spec, geo = paper_scene()
     solver = BatchedSolver(dt=4e-5, substeps=1, device=device, scene_blocks=False)
-    if device == "cpu":  # CUDA keeps its own lanes (a real race for the last arrival)
-        solver._mark_lanes_choice = lanes
+    # threads a scene's row has (CUDA: they race for the last arrival; the CPU runs them
+    # one after another)
+    solver._mark_lanes_choice = lanes
     sid = solver.add_scene(spec)
     origin = np.asarray(paper_tool_path(geo, 15, period=60), np.float64)
     solver.place_tool(sid, origin, QUAT)  # in the material, held still

@@ -2,8 +2,9 @@
 block sizes the solver launches them with (CUDA only).
 
 usage: PYTHONPATH=<warp>:. python3 tests/benchmarks/experiments/kernel_resources.py
-A pass of the paper scene is one block a particle (2 940 blocks of 32 lanes): whether
-they are all resident at once on the card's SMs is what this answers. Occupancy is the
+A tiled pass of the paper scene is one block a particle (2 940 blocks of 32 lanes):
+whether they are all resident at once on the card's SMs is what this answers; the other
+kernels at the paper step's launch dims, and the scene-blocks step at batch32's. Occupancy is the
 driver's (cuOccupancyMaxActiveBlocksPerMultiprocessor), which counts registers, shared
 memory and the per-SM block limit.
 """
@@ -50,7 +51,7 @@ def report(kernel: wp.Kernel, block_dim: int, device: wp.context.Device, blocks_
     waves = blocks_needed / on_card if on_card else float("inf")
     print(f"  {kernel.key:28s} block {block_dim:4d}  regs {props['register_count']:4d}"
           f"  local {props['local_memory_size']:5d} B  blocks/SM {per_sm:3d}"
-          f"  paper blocks {blocks_needed:5d} = {waves:4.2f} of the card's")
+          f"  blocks {blocks_needed:5d} = {waves:4.2f} of the card's")
 
 
 def main() -> None:
@@ -62,10 +63,14 @@ def main() -> None:
     tiled = [K.density_pressure_tiled, K.forces_tiled]
     for kernel in tiled:
         report(kernel, TILED_LANES, device, slots)
-    for kernel in (K.finish_then_keys, K.finish_substep, K.grid_keys, K.sort_keys):
-        report(kernel, DEFAULT_BLOCK, device, (slots * K.MARK_LANES + DEFAULT_BLOCK - 1)
-               // DEFAULT_BLOCK)
-    report(B.scene_steps, B.THREADS, device, 4)
+    # the launch dims the paper step uses (one scene: slots + 1 rows of the finish kernels)
+    threads = {K.finish_then_keys: (slots + 1) * K.MARK_LANES,
+               K.finish_substep: (slots + 1) * K.MARK_LANES,
+               K.grid_keys: slots * K.MARK_LANES, K.sort_keys: slots}
+    for kernel, n in threads.items():
+        report(kernel, DEFAULT_BLOCK, device, -(-n // DEFAULT_BLOCK))
+    print("batch32 as scene blocks (4 blocks a scene):")
+    report(B.scene_steps, B.THREADS, device, 32 * 4)
 
 
 if __name__ == "__main__":

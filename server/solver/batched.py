@@ -922,26 +922,31 @@ class BatchedSolver:
         # CUDA: one launch of scenes x blocks. CPU: one launch a host thread, each running
         # its block of every scene (integer atomics only on the first: plain RMWs there),
         # or, one block a scene, its share of the scenes (thread k: k, k + threads, ...).
-        head = [self.substeps, parity, a["alphas"], self.dt, 1.0 / self.dt,
+        head = [self.substeps, a["alphas"], self.dt, 1.0 / self.dt,
                 1.0 / self.substeps, semi, self.max_neighbours, self.max_bonds]
+        # the bonds of the step before are in the arrays of this parity (the launch
+        # path's alternation; after a scene-blocks step both arrays hold them)
+        bonds = [a[_BOND_ARRAYS[parity % 2]], a["nb0" if parity % 2 == 0 else "nb1"],
+                 a[_BOND_ARRAYS[(parity + 1) % 2]], a["nb1" if parity % 2 == 0 else "nb0"]]
         if dev.is_cuda:
             return self._scene_steps_record(nsc * blocks, threads,
-                                            [blocks, 0, 1, *head, 1, lanes, 0])
+                                            [blocks, 0, 1, *head, 1, lanes, 0], bonds)
         rows = self._threads
         if blocks > 1:
             # one-lane blocks claim their passes' work in chunks; fibers keep the stride
             chunk = BLOCK_CHUNK_SLOTS if threads == 1 else 0
             launches = [self._scene_steps_record(nsc, threads,
-                                                 [blocks, b, blocks, *head, rows, 1, chunk])
+                                                 [blocks, b, blocks, *head, rows, 1, chunk],
+                                                 bonds)
                         for b in range(blocks)]
         else:
             share = min(width, nsc)
             launches = [self._scene_steps_record(-(-(nsc - k) // share), threads,
-                                                 [1, k, share, *head, rows, 1, 0])
+                                                 [1, k, share, *head, rows, 1, 0], bonds)
                         for k in range(share)]
         return self._parallel(launches)
 
-    def _scene_steps_record(self, dim: int, threads: int, head: list):
+    def _scene_steps_record(self, dim: int, threads: int, head: list, bonds: list):
         a = self._arrays
         return wp.launch_tiled(B.scene_steps, dim=[dim], block_dim=threads, inputs=[
             *head, a["x"], a["v"], a["accel"], a["x_local"], a["x_built"], a["kind"], a["mass"],
@@ -950,11 +955,10 @@ class BatchedSolver:
             a["pose_from_p"], a["pose_from_q"], a["pose_to_p"], a["pose_to_q"], a["stale"],
             a["unsorted"], a["fast"], a["nfast"], a["near_fast"], a["fast_bits"],
             a["sort_now"], a["keys"], a["counts"], a["first"], a["order"], a["scan_part"],
-            a["nbr"], a["nnbr"], a["list_bonds"], a["bonds0"], a["nb0"], a["bonds1"],
-            a["nb1"], a["overflow"], a["tool_f"], a["flags"], a["tool_start"],
-            a["tool_slots"], a["force_out"], a["torque_out"], a["bad"], a["tool_partial"],
-            a["tool_arrived"], a["arrived"],
-            a["sense"], a["stalled"], a["barrier_cfg"], a["claimed"], a["nstate"]],
+            a["nbr"], a["nnbr"], a["list_bonds"], *bonds, a["overflow"], a["tool_f"],
+            a["flags"], a["tool_start"], a["tool_slots"], a["force_out"], a["torque_out"],
+            a["bad"], a["tool_partial"], a["tool_arrived"], a["arrived"], a["sense"],
+            a["stalled"], a["barrier_cfg"], a["claimed"], a["nstate"]],
             device=self.device, record_cmd=True).launch
 
     def _host_threads(self, requested: int | None) -> int:

@@ -1695,6 +1695,7 @@ def reduce_tool(
     alpha: float,
     weight: float,
     first_substep: int,
+    last_substep: int,
     force_out: wp.array[wp.vec3],
     torque_out: wp.array[wp.vec3],
     bad: wp.array[wp.int32],
@@ -1702,37 +1703,44 @@ def reduce_tool(
     tool_arrived: wp.array[wp.int32],
 ) -> int:
     # Scene s's tool force and torque in TOOL_LANES_MAX partial sums (partial g: the tool
-    # particles g, g + TOOL_LANES_MAX, ...), shared by `lanes` threads (<= TOOL_LANES_MAX);
-    # the last thread to arrive adds the partials in order. The same sums in the same
-    # order however many threads share them, whichever comes last: the same bits (one
-    # thread's serial sum of the 42 tool particles of the paper scene was ~5 us of a 48 us
-    # substep on an H100). Returns 1 in the thread that finished the scene.
+    # particles g, g + TOOL_LANES_MAX, ...), shared by `lanes` threads (<= TOOL_LANES_MAX).
+    # Each partial adds up its substeps' weighted sums; in the step's last substep the last
+    # thread to arrive adds the partials in order. The same sums in the same order however
+    # many threads share them, whichever comes last: the same bits (one thread's serial sum
+    # of the 42 tool particles of the paper scene was ~5 us of a 48 us substep on an H100;
+    # the fenced arrival once a step, not once a substep). Returns 1 in the thread that
+    # finished the scene.
     pose = tool_pose_at(s, pose_from_p, pose_from_q, pose_to_p, pose_to_q, alpha)
     origin = wp.lerp(pose_from_p[s], pose_to_p[s], alpha)
     at = 2 * s * TOOL_LANES_MAX
     for g in range(lane, TOOL_LANES_MAX, lanes):
         fg, tg = tool_group_sum(s, g, TOOL_LANES_MAX, tool_start, tool_slots, x_local,
                                 tool_force, pose, origin)
+        fg = fg * weight
+        tg = tg * weight
+        if first_substep == 0:  # this thread's own writes of the substeps before
+            fg = tool_partial[at + 2 * g] + fg
+            tg = tool_partial[at + 2 * g + 1] + tg
         tool_partial[at + 2 * g] = fg
         tool_partial[at + 2 * g + 1] = tg
+        if not (finite3(fg) and finite3(tg)):
+            bad[s] = 1
+    if last_substep == 0:
+        if lane == 0:
+            return 1
+        return 0
     fence_writes()  # the partials out before the arrival that lets a thread read them
     if wp.atomic_add(tool_arrived, s, 1) != lanes - 1:
         return 0
     fence_writes()
-    tool_arrived[s] = 0  # for the next substep (its threads start after this launch)
+    tool_arrived[s] = 0  # for the next step (its threads start after this launch)
     fs = load_shared_vec3(tool_partial, at)
     ts = load_shared_vec3(tool_partial, at + 1)
     for k in range(1, TOOL_LANES_MAX):  # unrolled: the partials' loads together
         fs += load_shared_vec3(tool_partial, at + 2 * k)
         ts += load_shared_vec3(tool_partial, at + 2 * k + 1)
-    if not (finite3(fs) and finite3(ts)):
-        bad[s] = 1
-    if first_substep == 1:
-        force_out[s] = fs * weight
-        torque_out[s] = ts * weight
-    else:
-        force_out[s] = force_out[s] + fs * weight
-        torque_out[s] = torque_out[s] + ts * weight
+    force_out[s] = fs
+    torque_out[s] = ts
     return 1
 
 
@@ -1752,6 +1760,7 @@ def finish_scene(
     alpha: float,
     weight: float,
     first_substep: int,
+    last_substep: int,
     force_out: wp.array[wp.vec3],
     torque_out: wp.array[wp.vec3],
     bad: wp.array[wp.int32],
@@ -1765,7 +1774,8 @@ def finish_scene(
     # density pass)
     if reduce_tool(s, lane, lanes, tool_start, tool_slots, x_local, tool_force, pose_from_p,
                    pose_from_q, pose_to_p, pose_to_q, alpha, weight, first_substep,
-                   force_out, torque_out, bad, tool_partial, tool_arrived) == 1:
+                   last_substep, force_out, torque_out, bad, tool_partial,
+                   tool_arrived) == 1:
         stale[s] = 0
         nfast[s] = 0
 
@@ -1835,7 +1845,7 @@ def finish_substep(
     elif lane < tool_sum_lanes(lanes):
         finish_scene(i - n_slots, lane, tool_sum_lanes(lanes), tool_start, tool_slots,
                      x_local, tool_force, pose_from_p, pose_from_q, pose_to_p, pose_to_q,
-                     alpha, weight, first_substep, force_out, torque_out, bad, tool_partial,
+                     alpha, weight, first_substep, 1, force_out, torque_out, bad, tool_partial,
                      tool_arrived, stale, nfast)
 
 
@@ -1903,7 +1913,7 @@ def finish_then_keys(
         if lane < tool_sum_lanes(mark_lanes):
             finish_scene(i - n_slots, lane, tool_sum_lanes(mark_lanes), tool_start,
                          tool_slots, x_local, tool_force, pose_from_p, pose_from_q,
-                         pose_to_p, pose_to_q, alpha_done, weight, first_substep, force_out,
+                         pose_to_p, pose_to_q, alpha_done, weight, first_substep, 0, force_out,
                          torque_out, bad, tool_partial, tool_arrived, stale_done, nfast_done)
         return
     ki = kind[i]

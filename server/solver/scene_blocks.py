@@ -158,6 +158,23 @@ def next_piece(claimed: wp.array[wp.int32], c: int, lo: int, end: int, chunk: in
 
 
 @wp.func
+def carry_bonds(i: int, max_bonds: int, bonds_prev: wp.array[wp.int32],
+                nbonds_prev: wp.array[wp.int32], bonds_next: wp.array[wp.int32],
+                nbonds_next: wp.array[wp.int32]):
+    # Slot i's new bonds copied over its previous ones: a step reads and writes the same
+    # two arrays in every substep, which the launch path alternates. Swapping them inside
+    # the kernel kept both pairs of array descriptors live in registers through the forces
+    # pass (sm_90 at 256 threads: 216 registers against 182; at 512, capped at 128, 352
+    # bytes spilled a thread against 208); a copy of the <= max_bonds entries costs less.
+    # After a step both hold the same bonds, so the launch path's parity finds them too.
+    n = nbonds_next[i]
+    nbonds_prev[i] = n
+    base = i * max_bonds
+    for b in range(wp.min(n, max_bonds)):
+        bonds_prev[base + b] = bonds_next[base + b]
+
+
+@wp.func
 def sort_scene(
     s: int,
     p: SceneParams,
@@ -249,6 +266,7 @@ def scene_substep(
     phase: int,
     alpha: float,
     first_substep: int,
+    last_substep: int,
     dt: float,
     inv_dt: float,
     semi_implicit: int,
@@ -366,12 +384,14 @@ def scene_substep(
                               overflow, overflow_row, accel, tool_f, flags, nstate)
         q0 = next_piece(claimed, 3 * s + 1, lo, hi, chunk)
     phase = scene_barrier(arrived, sense, stalled, s, blocks, phase, barrier_cfg)
-    # finish: integrate, sum the tool force, clear the scene's per-substep scratch (nobody
-    # reads it after the forces pass; the counts are zero again after any sort)
+    # finish: integrate, carry the bonds over, sum the tool force, clear the scene's
+    # per-substep scratch (nobody reads it after the forces pass; the counts are zero
+    # again after any sort)
     q0 = piece_start(claimed, 3 * s + 2, lo, lane, chunk)
     while q0 < hi:
         for i in range(q0, piece_stop(q0, hi, chunk), stride):
             K.integrate_particle(i, x, v, accel, kind, scene, params, dt, semi_implicit, bad)
+            carry_bonds(i, max_bonds, bonds_prev, nbonds_prev, bonds_next, nbonds_next)
         q0 = next_piece(claimed, 3 * s + 2, lo, hi, chunk)
     c0 = p.cell_offset
     for c in range(c0 + lane, c0 + p.nx * p.ny * p.nz, lanes):
@@ -384,8 +404,8 @@ def scene_substep(
     if lane < tool_lanes:
         K.finish_scene(s, lane, tool_lanes, tool_start, tool_slots, x_local, tool_f,
                        pose_from_p, pose_from_q, pose_to_p, pose_to_q, alpha, weight,
-                       first_substep, force_out, torque_out, bad, tool_partial, tool_arrived,
-                       stale, nfast)
+                       first_substep, last_substep, force_out, torque_out, bad, tool_partial,
+                       tool_arrived, stale, nfast)
     return scene_barrier(arrived, sense, stalled, s, blocks, phase, barrier_cfg)
 
 
@@ -395,7 +415,6 @@ def scene_steps(
     block0: int,
     block_step: int,
     substeps: int,
-    parity: int,
     alphas: wp.array[float],
     dt: float,
     inv_dt: float,
@@ -442,10 +461,10 @@ def scene_steps(
     nbr: wp.array[wp.int32],
     nnbr: wp.array[wp.int32],
     list_bonds: wp.array[wp.int32],
-    bonds0: wp.array[wp.int32],
-    nb0: wp.array[wp.int32],
-    bonds1: wp.array[wp.int32],
-    nb1: wp.array[wp.int32],
+    bonds_prev: wp.array[wp.int32],
+    nb_prev: wp.array[wp.int32],
+    bonds_next: wp.array[wp.int32],
+    nb_next: wp.array[wp.int32],
     overflow: wp.array[wp.int32],
     tool_f: wp.array[wp.vec3],
     flags: wp.array[wp.int32],
@@ -481,22 +500,15 @@ def scene_steps(
         first_substep = int(0)
         if k == 0:
             first_substep = 1
-        # the bond lists alternate: a substep reads the previous one's and writes the other
-        bonds_prev = bonds0
-        nb_prev = nb0
-        bonds_next = bonds1
-        nb_next = nb1
-        if (parity + k) % 2 == 1:
-            bonds_prev = bonds1
-            nb_prev = nb1
-            bonds_next = bonds0
-            nb_next = nb0
+        last_substep = int(0)
+        if k == substeps - 1:
+            last_substep = 1
         phase = scene_substep(
-            s, p, lane, lanes, blocks, phase, alpha, first_substep, dt, inv_dt, semi_implicit,
-            weight, max_neighbours, max_bonds, overflow_row, atomic_lanes, chunk, x, v, accel,
-            x_local,
-            x_built, kind, mass, rest_density, k_pressure, k_adhesion, viscosity, rho, volume,
-            pressure, static_rho, scene, params, pose_from_p, pose_from_q, pose_to_p, pose_to_q,
+            s, p, lane, lanes, blocks, phase, alpha, first_substep, last_substep, dt, inv_dt,
+            semi_implicit, weight, max_neighbours, max_bonds, overflow_row, atomic_lanes, chunk,
+            x, v, accel, x_local, x_built, kind, mass, rest_density, k_pressure, k_adhesion,
+            viscosity, rho, volume, pressure, static_rho, scene, params, pose_from_p, pose_from_q,
+            pose_to_p, pose_to_q,
             stale, unsorted, fast, nfast, near_fast, fast_bits, sort_now, keys, counts, first,
             order, scan_part, nbr, nnbr, list_bonds, bonds_prev, nb_prev, bonds_next, nb_next,
             overflow, tool_f, flags, tool_start, tool_slots, force_out, torque_out, bad,

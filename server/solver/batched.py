@@ -252,6 +252,10 @@ class BatchedSolver:
         self._conditional_sort = self.device.is_cuda and wp.is_conditional_graph_supported()
         self._total = 0
         self._arrays: dict[str, wp.array] = {}
+        # neighbour lists slot- or entry-major (_list_layout_now); None: by device and
+        # passes (tests set it to check both orders on the CPU)
+        self._list_columns_choice: bool | None = None
+        self._list_layout = (self.max_neighbours, 1)  # (list_row, list_col): SceneParams
         self._alloc_layout([])
 
     # ----------------------------------------------------------------- layout
@@ -270,6 +274,7 @@ class BatchedSolver:
             new[name] = wp.zeros(n * mb, dtype=wp.int32, device=dev)
         mn = self.max_neighbours
         new["nbr"] = wp.zeros(n * mn, dtype=wp.int32, device=dev)
+        kept_lists = []  # (first slot before, first slot now, slots) of each kept scene
         # written by every density pass before the force pass reads it: nothing to copy
         new["nstate"] = wp.zeros(n, dtype=K.NeighbourState, device=dev)
         offset = 0
@@ -281,7 +286,7 @@ class BatchedSolver:
                     wp.copy(new[name], old[name], offset, src, sc.capacity)
                 for name in _BOND_ARRAYS:
                     wp.copy(new[name], old[name], offset * mb, src * mb, sc.capacity * mb)
-                wp.copy(new["nbr"], old["nbr"], offset * mn, src * mn, sc.capacity * mn)
+                kept_lists.append((src, offset, sc.capacity))
             sc.offset = offset
             sc.cell_offset = cell_offset
             offset += sc.capacity
@@ -359,9 +364,27 @@ class BatchedSolver:
             device=dev)
         self._arrays = new
         self._scenes = {sc.sid: sc for sc in order}
+        # the lists in this layout's order (it depends on which passes step it)
+        old_layout, self._list_layout = self._list_layout, self._list_layout_now()
+        for src, dst, slots in kept_lists:
+            wp.launch(K.copy_lists, dim=(slots, mn), inputs=[
+                old["nbr"], src, *old_layout, new["nbr"], dst, *self._list_layout], device=dev)
         self._scratch_next("stale").assign(s_n)
         self._scratch_next("sort_now").fill_(1)
         self._rebuild_scene_tables()
+
+    def _list_layout_now(self) -> tuple[int, int]:
+        """(list_row, list_col) of this layout's neighbour lists: entry-major where a GPU
+        thread walks a slot's list (one thread a particle, scene blocks), so that a warp
+        reads its threads' entries k in one line; slot-major for the tiled passes (a
+        block's lanes share one list) and on the CPU (a thread walks one list in turn)."""
+        serial = self.scene_blocks or not self._tiled()
+        columns = self._list_columns_choice
+        if columns is None:
+            columns = self.device.is_cuda and serial
+        if columns and not serial:
+            raise ValueError("the tiled passes read slot-major neighbour lists")
+        return (1, max(self._total, 1)) if columns else (self.max_neighbours, 1)
 
     def _rebuild_scene_tables(self) -> None:
         """Scene parameters, tool slot lists and pose buffers (host-built, small)."""
@@ -409,6 +432,7 @@ class BatchedSolver:
             p.contain = 1 if sc.contain else 0
             p.lo = wp.vec3(*sc.lo.tolist())
             p.hi = wp.vec3(*sc.hi.tolist())
+            p.list_row, p.list_col = self._list_layout
             params.append(p)
             tools = np.nonzero(sc.kinds == Kind.TOOL)[0].astype(np.int32) + sc.offset
             tool_slots.append(tools)

@@ -86,13 +86,15 @@ class SceneParams:
     contain: int  # 1: clamp FILLING into [lo, hi]
     lo: wp.vec3
     hi: wp.vec3
-    # where entry k of slot i's neighbour list is: i * list_row + k * list_col. Slot-major
-    # (list_row = max_neighbours, list_col 1) for the tiled passes, whose lanes share a
-    # slot's list, and for the CPU, whose thread walks one list; entry-major (list_row 1,
-    # list_col = the layout's slots) where one GPU thread walks a slot's list: a warp's
-    # reads of its threads' entry k are then one line, not 32.
-    list_row: int
-    list_col: int
+    # where entry k of slot i's neighbour list is (list_at): lists in slices of
+    # 2^list_shift slots, a slice entry-major (entry k of its slots together) and its
+    # slots' lists one after another. Shift 0: slot-major, for the tiled passes (a block's
+    # lanes share a slot's list) and the CPU (a thread walks one list). Shift 5 where one
+    # GPU thread walks a slot's list: a warp's reads of its threads' entry k are one line,
+    # and a warp's lists stay within a few pages (entry-major over all slots was 0.70x at
+    # 1m on an H200: each entry of a list on another page).
+    list_shift: int
+    list_slice: int  # entries of a slice: max_neighbours << list_shift
 
 
 @wp.struct
@@ -564,8 +566,9 @@ def fast_bits_density(xi: wp.vec3, p: SceneParams, x: wp.array[wp.vec3],
 
 @wp.func
 def list_at(p: SceneParams, i: int, k: int) -> int:
-    # where entry k of slot i's neighbour list is (SceneParams.list_row, list_col)
-    return i * p.list_row + k * p.list_col
+    # where entry k of slot i's neighbour list is (SceneParams.list_shift)
+    return (i >> p.list_shift) * p.list_slice + (k << p.list_shift) + (
+        i & ((1 << p.list_shift) - 1))
 
 
 @wp.func
@@ -2010,9 +2013,16 @@ def scatter_int(idx: wp.array[wp.int32], src: wp.array[wp.int32], dst: wp.array[
 
 
 @wp.kernel
-def copy_lists(src: wp.array[wp.int32], src_first: int, src_row: int, src_col: int,
-               dst: wp.array[wp.int32], dst_first: int, dst_row: int, dst_col: int):
+def copy_lists(src: wp.array[wp.int32], src_first: int, src_shift: int,
+               dst: wp.array[wp.int32], dst_first: int, dst_shift: int, max_neighbours: int):
     # a scene's neighbour lists into a new layout (its slots moved, either list order):
     # dim (the scene's slots, max_neighbours)
     c, k = wp.tid()
-    dst[(dst_first + c) * dst_row + k * dst_col] = src[(src_first + c) * src_row + k * src_col]
+    dst[list_index(dst_first + c, k, dst_shift, max_neighbours)] = src[
+        list_index(src_first + c, k, src_shift, max_neighbours)]
+
+
+@wp.func
+def list_index(i: int, k: int, shift: int, max_neighbours: int) -> int:
+    # list_at's arithmetic from the layout's values
+    return (i >> shift) * (max_neighbours << shift) + (k << shift) + (i & ((1 << shift) - 1))

@@ -1,11 +1,12 @@
 """Neighbour lists slot-major or entry-major: the same simulation, bit for bit.
 
-Where one GPU thread walks a particle's list, its entries are stored entry-major (entry k
-of every slot together) so that a warp's reads are one line; the tiled passes and the CPU
-keep slot-major lists. Only where the entries lie changes: every sum runs over the same
-entries in the same order, so the bytes of a run cannot depend on it, through relayouts
-that keep a scene's lists (a scene added) and that change their order too (on a GPU,
-the layout's passes change when scenes come and go); a relayout keeps every list.
+Where one GPU thread walks a particle's list, its entries are stored entry-major in
+slices of 32 slots (entry k of a slice's slots together) so that a warp's reads are one
+line; the tiled passes and the CPU keep slot-major lists. Only where the entries lie
+changes: every sum runs over the same entries in the same order, so the bytes of a run
+cannot depend on it, through relayouts that keep a scene's lists (a scene added) and
+that change their order too (on a GPU, the layout's passes change when scenes come and
+go); a relayout keeps every list.
 """
 
 from __future__ import annotations
@@ -20,14 +21,15 @@ HOLD = 6  # its first steps, tools still
 
 
 def _lists(solver: BatchedSolver) -> list[tuple[int, ...]]:
-    # every slot's list entries as the layout stores them, up to its count
-    total, mn = solver._total, solver.max_neighbours
+    # every slot's list entries as the layout stores them (slices of 2^shift slots, each
+    # entry-major), up to its count
+    total, mn, shift = solver._total, solver.max_neighbours, solver._list_shift
     if total == 0:
         return []
-    row, col = solver._list_layout
     nbr = solver._arrays["nbr"].numpy()
     count = np.minimum(solver._arrays["nnbr"].numpy(), mn)
-    return [tuple(nbr[i * row + np.arange(count[i]) * col]) for i in range(total)]
+    return [tuple(nbr[(i >> shift) * (mn << shift) + (np.arange(count[i]) << shift)
+                      + (i & ((1 << shift) - 1))]) for i in range(total)]
 
 
 def _run(device: str, scene_blocks: bool, columns: list[bool]) -> bytes:
@@ -40,7 +42,7 @@ def _run(device: str, scene_blocks: bool, columns: list[bool]) -> bytes:
         kept = _lists(solver)
         spec, geo = paper_scene()
         geos[solver.add_scene(spec)] = geo
-        assert solver._list_layout[1] == (solver._total if entry_major else 1)
+        assert solver._list_shift == (5 if entry_major else 0)
         # a kept scene's lists are its lists still, entry for entry, in either order
         # (scenes are added at the end: its slots keep their numbers)
         assert _lists(solver)[:len(kept)] == kept

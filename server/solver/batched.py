@@ -82,8 +82,6 @@ _IDENTITY_Q = np.array([0.0, 0.0, 0.0, 1.0], dtype=np.float32)
 # block per particle (latency bound: too few particles to fill the GPU one thread each);
 # larger ones keep one thread per particle, which already fills it.
 TILED_MAX_SLOTS = 65_536
-# entry-major neighbour lists come in slices of this many slots (a warp's threads)
-LIST_SLICE = 32
 
 # Scenes up to this many slots keep their grid at epoch positions, sorted only when they
 # rebuild, and find fast particles through a bit per slot: each walker scans the scene's
@@ -254,10 +252,6 @@ class BatchedSolver:
         self._conditional_sort = self.device.is_cuda and wp.is_conditional_graph_supported()
         self._total = 0
         self._arrays: dict[str, wp.array] = {}
-        # neighbour lists slot- or entry-major (_list_shift_now); None: by device and
-        # passes (tests set it to check both orders on the CPU)
-        self._list_columns_choice: bool | None = None
-        self._list_shift = 0  # SceneParams.list_shift of this layout's lists
         self._alloc_layout([])
 
     # ----------------------------------------------------------------- layout
@@ -275,10 +269,7 @@ class BatchedSolver:
         for name in _BOND_ARRAYS:
             new[name] = wp.zeros(n * mb, dtype=wp.int32, device=dev)
         mn = self.max_neighbours
-        # whole slices of LIST_SLICE slots (entry-major lists: _list_shift_now)
-        new["nbr"] = wp.zeros(-(-n // LIST_SLICE) * LIST_SLICE * mn, dtype=wp.int32,
-                              device=dev)
-        kept_lists = []  # (first slot before, first slot now, slots) of each kept scene
+        new["nbr"] = wp.zeros(n * mn, dtype=wp.int32, device=dev)
         # written by every density pass before the force pass reads it: nothing to copy
         new["nstate"] = wp.zeros(n, dtype=K.NeighbourState, device=dev)
         offset = 0
@@ -290,7 +281,7 @@ class BatchedSolver:
                     wp.copy(new[name], old[name], offset, src, sc.capacity)
                 for name in _BOND_ARRAYS:
                     wp.copy(new[name], old[name], offset * mb, src * mb, sc.capacity * mb)
-                kept_lists.append((src, offset, sc.capacity))
+                wp.copy(new["nbr"], old["nbr"], offset * mn, src * mn, sc.capacity * mn)
             sc.offset = offset
             sc.cell_offset = cell_offset
             offset += sc.capacity
@@ -368,28 +359,9 @@ class BatchedSolver:
             device=dev)
         self._arrays = new
         self._scenes = {sc.sid: sc for sc in order}
-        # the lists in this layout's order (it depends on which passes step it)
-        old_shift, self._list_shift = self._list_shift, self._list_shift_now()
-        for src, dst, slots in kept_lists:
-            wp.launch(K.copy_lists, dim=(slots, mn), inputs=[
-                old["nbr"], src, old_shift, new["nbr"], dst, self._list_shift, mn], device=dev)
         self._scratch_next("stale").assign(s_n)
         self._scratch_next("sort_now").fill_(1)
         self._rebuild_scene_tables()
-
-    def _list_shift_now(self) -> int:
-        """SceneParams.list_shift of this layout's neighbour lists: slices of LIST_SLICE
-        slots, each entry-major, where a GPU thread walks a slot's list (one thread a
-        particle, scene blocks), so that a warp reads its threads' entries k in one line;
-        slot-major (0) for the tiled passes (a block's lanes share one list) and on the
-        CPU (a thread walks one list in turn)."""
-        serial = self.scene_blocks or not self._tiled()
-        columns = self._list_columns_choice
-        if columns is None:
-            columns = self.device.is_cuda and serial
-        if columns and not serial:
-            raise ValueError("the tiled passes read slot-major neighbour lists")
-        return LIST_SLICE.bit_length() - 1 if columns else 0
 
     def _rebuild_scene_tables(self) -> None:
         """Scene parameters, tool slot lists and pose buffers (host-built, small)."""
@@ -437,8 +409,6 @@ class BatchedSolver:
             p.contain = 1 if sc.contain else 0
             p.lo = wp.vec3(*sc.lo.tolist())
             p.hi = wp.vec3(*sc.hi.tolist())
-            p.list_shift = self._list_shift
-            p.list_slice = self.max_neighbours << self._list_shift
             params.append(p)
             tools = np.nonzero(sc.kinds == Kind.TOOL)[0].astype(np.int32) + sc.offset
             tool_slots.append(tools)

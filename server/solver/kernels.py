@@ -86,15 +86,6 @@ class SceneParams:
     contain: int  # 1: clamp FILLING into [lo, hi]
     lo: wp.vec3
     hi: wp.vec3
-    # where entry k of slot i's neighbour list is (list_at): lists in slices of
-    # 2^list_shift slots, a slice entry-major (entry k of its slots together) and its
-    # slots' lists one after another. Shift 0: slot-major, for the tiled passes (a block's
-    # lanes share a slot's list) and the CPU (a thread walks one list). Shift 5 where one
-    # GPU thread walks a slot's list: a warp's reads of its threads' entry k are one line,
-    # and a warp's lists stay within a few pages (entry-major over all slots was 0.70x at
-    # 1m on an H200: each entry of a list on another page).
-    list_shift: int
-    list_slice: int  # entries of a slice: max_neighbours << list_shift
 
 
 @wp.struct
@@ -565,13 +556,6 @@ def fast_bits_density(xi: wp.vec3, p: SceneParams, x: wp.array[wp.vec3],
 
 
 @wp.func
-def list_at(p: SceneParams, i: int, k: int) -> int:
-    # where entry k of slot i's neighbour list is (SceneParams.list_shift)
-    return (i >> p.list_shift) * p.list_slice + (k << p.list_shift) + (
-        i & ((1 << p.list_shift) - 1))
-
-
-@wp.func
 def rebuild_neighbours(
     i: int,
     xi: wp.vec3,
@@ -591,6 +575,7 @@ def rebuild_neighbours(
     # their share of its density is summed here once per epoch (static_sum) and its list
     # holds only what moves. Returns (density sum, neighbour count, static_sum), unnormalised.
     wb = walk_bounds(p, xi, wp.sqrt(p.r2_list))
+    base = i * max_neighbours
     count = int(0)
     acc = float(0.0)
     static_sum = float(0.0)
@@ -610,7 +595,7 @@ def rebuild_neighbours(
                         static_sum += c
                 if r2 < p.r2_list and j != i and not static_pair:
                     if count < max_neighbours:
-                        nbr[list_at(p, i, count)] = j - p.slot_offset
+                        nbr[base + count] = j - p.slot_offset
                     count += 1
     return acc, count, static_sum
 
@@ -667,14 +652,15 @@ def list_density(
     # particle_forces' list loop). Same terms in the same order.
     ahead = on_host()
     acc = start
+    base = i * max_neighbours
     last = p.slot_end - p.slot_offset - 1  # past the count an entry may be anything
     top = max_neighbours - 1
-    e = nbr[list_at(p, i, 0)]
+    e = nbr[base]
     e_next = e
     xj = wp.vec3(0.0)
     mj = float(0.0)
     if ahead == 1:
-        e_next = nbr[list_at(p, i, wp.min(1, top))]
+        e_next = nbr[base + wp.min(1, top)]
         j0 = p.slot_offset + wp.min(e & LIST_SLOT_MASK, last)
         xj = x[j0]
         mj = mass[j0]
@@ -684,14 +670,14 @@ def list_density(
         xj_next = xj
         mj_next = mj
         if ahead == 1:
-            e_after = nbr[list_at(p, i, wp.min(k + 2, top))]
+            e_after = nbr[base + wp.min(k + 2, top)]
             j_next = p.slot_offset + wp.min(e_next & LIST_SLOT_MASK, last)
             xj_next = x[j_next]
             mj_next = mass[j_next]
         else:
             xj = x[j]
             mj = mass[j]
-            e_next = nbr[list_at(p, i, wp.min(k + 1, top))]
+            e_next = nbr[base + wp.min(k + 1, top)]
         if skip_fast == 0:  # fast[j] read only near a fast particle
             acc += poly6_term(p, xi, xj, mj)
         elif fast[j] == 0:
@@ -1086,6 +1072,7 @@ def particle_forces(
     use_list = mode[0] == 0 and count <= max_neighbours
     cached = list_bonds[i] == 1 and use_list and rebuilding == 0
     if use_list:
+        nbase = i * max_neighbours
         # on the CPU software pipelined: the next entry's neighbour state and the entry
         # after it are loaded while this pair's terms are computed (1.03-1.12x there); a
         # GPU thread, with fewer registers to hold them, loads each entry's state in turn
@@ -1093,29 +1080,29 @@ def particle_forces(
         ahead = on_host()
         last = p.slot_end - p.slot_offset - 1  # past the count an entry may be anything
         top = max_neighbours - 1
-        e = nbr[list_at(p, i, 0)]
+        e = nbr[nbase]
         e_next = e
         ns = NeighbourState()
         if ahead == 1:
-            e_next = nbr[list_at(p, i, wp.min(1, top))]
+            e_next = nbr[nbase + wp.min(1, top)]
             ns = nstate[p.slot_offset + wp.min(e & LIST_SLOT_MASK, last)]
         for k in range(count):
             j = p.slot_offset + (e & LIST_SLOT_MASK)
             e_after = e
             ns_next = ns
             if ahead == 1:
-                e_after = nbr[list_at(p, i, wp.min(k + 2, top))]
+                e_after = nbr[nbase + wp.min(k + 2, top)]
                 ns_next = nstate[p.slot_offset + wp.min(e_next & LIST_SLOT_MASK, last)]
             else:
                 ns = nstate[j]
-                e_next = nbr[list_at(p, i, wp.min(k + 1, top))]
+                e_next = nbr[nbase + wp.min(k + 1, top)]
             if near == 0 or fast[j] == 0:
                 df, touch, on = pair_terms(
                     ns, i, j, ki, xi, vi, pi, mui, kai, local_i, p, max_bonds, bonds_prev,
                     nbonds_prev, entry_bond(e, cached))
                 f += df
                 touching = touching | touch
-                update_entry(nbr, list_at(p, i, k), e, on == 1 and nb < max_bonds)
+                update_entry(nbr, nbase + k, e, on == 1 and nb < max_bonds)
                 nb, dropped = record_bond(j, on, p, base, max_bonds, nb, dropped, bonds_next)
             e = e_next
             e_next = e_after
@@ -2010,19 +1997,3 @@ def scatter_float(idx: wp.array[wp.int32], src: wp.array[float], dst: wp.array[f
 def scatter_int(idx: wp.array[wp.int32], src: wp.array[wp.int32], dst: wp.array[wp.int32]):
     t = wp.tid()
     dst[idx[t]] = src[t]
-
-
-@wp.kernel
-def copy_lists(src: wp.array[wp.int32], src_first: int, src_shift: int,
-               dst: wp.array[wp.int32], dst_first: int, dst_shift: int, max_neighbours: int):
-    # a scene's neighbour lists into a new layout (its slots moved, either list order):
-    # dim (the scene's slots, max_neighbours)
-    c, k = wp.tid()
-    dst[list_index(dst_first + c, k, dst_shift, max_neighbours)] = src[
-        list_index(src_first + c, k, src_shift, max_neighbours)]
-
-
-@wp.func
-def list_index(i: int, k: int, shift: int, max_neighbours: int) -> int:
-    # list_at's arithmetic from the layout's values
-    return (i >> shift) * (max_neighbours << shift) + (k << shift) + (i & ((1 << shift) - 1))

@@ -488,15 +488,12 @@ def walk_density(
     mass: wp.array[float],
     order: wp.array[wp.int32],
     first: wp.array[wp.int32],
-    fast: wp.array[wp.int32],
-    r: float,
-    r2: float,
-    skip_fast: int,
 ) -> float:
-    # Eqn 6 over a grid walk of reach r. A small scene's fast particle walks the epoch
-    # grid (each non-fast particle binned within skin/2 of where it is now: r = h + skin/2)
-    # and skips the fast ones, which come from the fast bits (self among them); a large
-    # scene's walkers walk the current grid (r = h, self included).
+    # Eqn 6 over a large scene's walker's walk of the current grid (reach h, self
+    # included); a small scene's fast particle walks the epoch grid and records its
+    # neighbours on the way (walk_listing_density).
+    r = p.h
+    r2 = p.h2
     wb = walk_bounds(p, xi, r)
     acc = float(0.0)
     for z in range(wb[2], wb[3] + 1):
@@ -504,13 +501,69 @@ def walk_density(
             rng = row_range(p, xi, y, z, r2, first)
             for q in range(rng[0], rng[1]):
                 j = order[q]
-                if skip_fast == 0 or fast[j] == 0:
+                d = xi - x[j]
+                r2j = wp.dot(d, d)
+                if r2j < p.h2:
+                    w = p.h2 - r2j
+                    acc += mass[j] * w * w * w
+    return acc
+
+
+@wp.func
+def walk_listing_density(
+    i: int,
+    xi: wp.vec3,
+    p: SceneParams,
+    x: wp.array[wp.vec3],
+    mass: wp.array[float],
+    order: wp.array[wp.int32],
+    first: wp.array[wp.int32],
+    fast: wp.array[wp.int32],
+    max_neighbours: int,
+    nbr: wp.array[wp.int32],
+):
+    # A small scene's fast particle: eqn 6 over its walk of the epoch grid (each non-fast
+    # particle binned within skin/2 of where it is now; the fast ones skipped: they come
+    # from the fast bits, self among them), at the forces pass's reach (r_search + skin/2),
+    # recording the non-fast particles within it in walk order into its list: the forces
+    # pass then takes this list instead of walking the grid again. Its epoch list is not
+    # read again (fast until the next epoch). Terms within h are the same, in the same
+    # order, as at the density reach: the same sum. Returns (density sum, entries).
+    wb = walk_bounds(p, xi, p.r_fast_s)
+    acc = float(0.0)
+    count = int(0)
+    for z in range(wb[2], wb[3] + 1):
+        for y in range(wb[0], wb[1] + 1):
+            rng = row_range(p, xi, y, z, p.r2_fast_s, first)
+            for q in range(rng[0], rng[1]):
+                j = order[q]
+                if fast[j] == 0:
                     d = xi - x[j]
                     r2j = wp.dot(d, d)
                     if r2j < p.h2:
                         w = p.h2 - r2j
                         acc += mass[j] * w * w * w
-    return acc
+                    if r2j < p.r2_fast_s:
+                        if count < max_neighbours:
+                            nbr[i * max_neighbours + count] = j - p.slot_offset
+                        count += 1
+    return acc, count
+
+
+@wp.func
+def walker_count(count: int, max_neighbours: int) -> int:
+    # nnbr of a fast particle's walk list: -1 when it overflowed (the forces pass walks
+    # the grid; not an epoch list's overflow, which makes the scene rebuild)
+    if count > max_neighbours:
+        return -1
+    return count
+
+
+@wp.func
+def takes_list(p: SceneParams, walks: int, count: int, max_neighbours: int) -> bool:
+    # The forces pass visits slot i's list: its epoch list, or a small scene's fast
+    # particle's walk list (recorded by this substep's density pass), if complete
+    return (walks == 0 or p.epoch_grid == 1) and count >= 0 and count <= max_neighbours
 
 
 @wp.func
@@ -778,10 +831,11 @@ def particle_density(
         mode = visit_mode(p, i, xi, 0, fast, near_fast)
         if mode[0] == 1:
             if p.epoch_grid == 1:
-                acc = walk_density(xi, p, x, mass, order, first, fast, p.r_fast_h,
-                                   p.r2_fast_h, 1)
+                acc, count = walk_listing_density(i, xi, p, x, mass, order, first, fast,
+                                                  max_neighbours, nbr)
+                nnbr[i] = walker_count(count, max_neighbours)
             else:
-                acc = walk_density(xi, p, x, mass, order, first, fast, p.h, p.h2, 0)
+                acc = walk_density(xi, p, x, mass, order, first)
         else:
             acc = list_density(i, xi, p, x, mass, max_neighbours, nbr, nnbr[i],
                                list_start(i, p, kind, mass, static_rho), fast, mode[1])
@@ -1069,8 +1123,9 @@ def particle_forces(
     rebuilding = scene_rebuilds(p, s, stale, nfast)
     mode = visit_mode(p, i, xi, rebuilding, fast, near_fast)
     near = mode[1]
-    use_list = mode[0] == 0 and count <= max_neighbours
-    cached = list_bonds[i] == 1 and use_list and rebuilding == 0
+    use_list = takes_list(p, mode[0], count, max_neighbours)
+    # a walk list's entries remember no bonds
+    cached = list_bonds[i] == 1 and use_list and rebuilding == 0 and mode[0] == 0
     if use_list:
         nbase = i * max_neighbours
         # on the CPU software pipelined: the next entry's neighbour state and the entry
@@ -1284,15 +1339,16 @@ def density_pressure_tiled(
     acc = float(0.0)
     rebuild = scene_rebuilds(p, s, stale, nfast)
     mode = visit_mode(p, i, xi, rebuild, fast, near_fast)
-    skip = mode[0] * p.epoch_grid  # as walk_density: a small scene's fast particle
+    skip = mode[0] * p.epoch_grid  # a small scene's fast particle (walk_listing_density)
     if rebuild == 1 or mode[0] == 1:
-        # an epoch's walk of the fresh grid, or a walker's (as walk_density; the fast bits
-        # below)
+        # an epoch's walk of the fresh grid, or a walker's (a small scene's records its
+        # walk list, as walk_listing_density; the fast bits below)
+        listing = rebuild == 1 or skip == 1
         r2_walk = p.h2
         r_walk = p.h
         if skip == 1:
-            r2_walk = p.r2_fast_h
-            r_walk = p.r_fast_h
+            r2_walk = p.r2_fast_s
+            r_walk = p.r_fast_s
         if rebuild == 1:
             r2_walk = p.r2_list
             r_walk = wp.sqrt(p.r2_list)
@@ -1319,16 +1375,17 @@ def density_pressure_tiled(
                         acc += c
                         if static_pair:
                             static_sum += c
-                    if r2 < p.r2_list and j != i and not static_pair:
+                    if listing and r2 < r2_walk and j != i and not static_pair:
                         mine += 1
-            if rebuild == 1:
+            if listing:
                 at = count + wp.untile(wp.tile_scan_inclusive(wp.tile(mine))) - mine
                 if mine > 0:
                     for q in range(rng[0], rng[1]):
                         j = order[q]
-                        if j != i and not (is_wall == 1 and kind[j] == KIND_WALL):
+                        if j != i and not (is_wall == 1 and kind[j] == KIND_WALL) and (
+                                skip == 0 or fast[j] == 0):
                             d = xi - x[j]
-                            if wp.dot(d, d) < p.r2_list:
+                            if wp.dot(d, d) < r2_walk:
                                 if at < max_neighbours:
                                     nbr[base + at] = j - p.slot_offset
                                 at += 1
@@ -1340,6 +1397,8 @@ def density_pressure_tiled(
                 x_built[i] = xi  # a fast particle stays fast until the next epoch
                 static_rho[i] = static_total[0]
                 fast[i] = 0  # a new epoch: moved nowhere since
+        elif skip == 1 and lane == 0:
+            nnbr[i] = walker_count(count, max_neighbours)
     else:
         near = mode[1]
         base = i * max_neighbours
@@ -1420,13 +1479,13 @@ def forces_tiled(
     mode = visit_mode(p, i, xi, rebuilding, fast, near_fast)
     near = mode[1]
     skip = mode[0] * p.epoch_grid  # a small scene's fast particle skips the fast ones
-    use_list = mode[0] == 0 and count <= max_neighbours
+    use_list = takes_list(p, mode[0], count, max_neighbours)
     local_i = i - p.slot_offset
     f = wp.vec3(0.0)
     touching = int(0)
     nb = int(0)  # bonds found so far, all lanes agree
     base = i * max_bonds
-    cached = listed == 1 and use_list and rebuilding == 0
+    cached = listed == 1 and use_list and rebuilding == 0 and mode[0] == 0
     if use_list:
         nbase = i * max_neighbours
         for r0 in range(0, count, lanes):

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from fillsim.server.solver import BatchedSolver, batched
+from fillsim.server.solver import BatchedSolver, Kind, batched
 from fillsim.server.solver.builders import paper_scene, paper_tool_path
 
 IDENTITY = (0.0, 0.0, 0.0, 1.0)
@@ -55,6 +55,8 @@ def _substep_by_ops(solver: BatchedSolver, inspect) -> None:
     density()
     inspect.after_density(solver)
     forces()
+    if hasattr(inspect, "after_forces"):
+        inspect.after_forces(solver)
     finish()
     solver._substeps_done += 1
     for sc in solver._scenes.values():
@@ -108,6 +110,81 @@ def test_density_equals_the_all_pairs_sum_with_fast_particles(device: str, grid_
     else:
         assert check.sorted == check.checked  # the tool is fast: sorted every substep
     assert check.worst < 2e-5, check.worst  # float32 sums of ~40 terms: no pair missed
+
+
+class _ForceCheck:
+    """Eqns 4 and 5 summed over all pairs (float64) against each particle's acceleration
+    from the forces pass (no adhesion in this scene: K_a = 0), right after it."""
+
+    def __init__(self, solver: BatchedSolver, sid: int, spec) -> None:
+        sc = solver._scenes[sid]
+        self.sid, self.h = sid, float(spec.h)
+        self.r_search = max(self.h, float(spec.adhesion_b))
+        self.c_spiky, self.c_visc = sc.consts.spiky_grad, sc.consts.visc_lap
+        self.gravity = np.asarray(spec.gravity)
+        self.worst = 0.0
+        self.checked = self.fast_checked = 0
+
+    def before_sort(self, solver: BatchedSolver) -> None:
+        pass
+
+    def after_density(self, solver: BatchedSolver) -> None:
+        # what the forces pass reads: this substep's positions, velocities and pressures
+        self.state = solver.read_arrays(self.sid, "x", "v", "kind", "pressure", "volume",
+                                        "viscosity", "rho", "fast")
+
+    def after_forces(self, solver: BatchedSolver) -> None:
+        st = self.state
+        accel = solver.read_arrays(self.sid, "accel")["accel"].astype(np.float64)
+        kind = st["kind"]
+        used = np.nonzero(kind != 0)[0]
+        moving = used[(kind[used] == Kind.FILLING) | (kind[used] == Kind.TOOL)]
+        x, v = st["x"].astype(np.float64), st["v"].astype(np.float64)
+        pr, vol, mu = (st[k].astype(np.float64) for k in ("pressure", "volume", "viscosity"))
+        scale = 0.0
+        err = np.zeros(len(moving))
+        for n, i in enumerate(moving):
+            d = x[i] - x[used]
+            r = np.sqrt((d * d).sum(axis=1))
+            pair = (r < self.r_search) & (r > 0.0)
+            if kind[i] == Kind.TOOL:
+                pair &= kind[used] != Kind.TOOL
+            j = used[pair]
+            rj, e = r[pair], d[pair] / r[pair, None]
+            hr = np.clip(self.h - rj, 0.0, None)
+            f = ((0.5 * (pr[i] + pr[j]) * vol[j] * self.c_spiky * hr * hr)[:, None] * e
+                 + (0.5 * (mu[i] + mu[j]) * vol[j] * self.c_visc * hr)[:, None]
+                 * (v[j] - v[i])).sum(axis=0)
+            want = f / st["rho"][i] + (self.gravity if kind[i] == Kind.FILLING else 0.0)
+            err[n] = np.abs(accel[i] - want).max()
+            scale = max(scale, float(np.abs(want).max()))
+        self.worst = max(self.worst, float(err.max()) / scale)
+        self.checked += 1
+        self.fast_checked += int(st["fast"][moving].sum())
+
+
+@GRID_MODES
+def test_forces_equal_the_all_pairs_sum_with_fast_particles(device: str, grid_mode,
+                                                             epoch_grid: bool) -> None:
+    # Fast particles take their forces from what their density pass's walk recorded (a
+    # small scene) or walk the grid again (a large one); either way every pair within
+    # reach counts once, as for everyone else.
+    grid_mode(epoch_grid)
+    spec, geo = paper_scene()
+    spec.k_adhesion[:] = 0.0  # eqns 4 and 5 only: bonds are not in the reference
+    solver = BatchedSolver(dt=4e-5, substeps=1, device=device, use_graph=False,
+                           scene_blocks=False)
+    sid = solver.add_scene(spec)
+    check = _ForceCheck(solver, sid, spec)
+    for k in range(70):
+        solver.set_tool_pose(sid, paper_tool_path(geo, k), IDENTITY)
+        if k < 40:
+            solver.step()
+            continue
+        _substep_by_ops(solver, check)
+    assert check.checked == 30
+    assert check.fast_checked > 300, check.fast_checked  # the fast paths were exercised
+    assert check.worst < 1e-4, check.worst  # float32 sums: no pair missed or doubled
 
 
 def test_sorting_the_grid_every_substep_gives_the_same_bytes(device: str) -> None:

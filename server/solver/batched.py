@@ -409,8 +409,11 @@ class BatchedSolver:
             p.contain = 1 if sc.contain else 0
             p.lo = wp.vec3(*sc.lo.tolist())
             p.hi = wp.vec3(*sc.hi.tolist())
+            local_tools = np.nonzero(sc.kinds == Kind.TOOL)[0]
+            if len(local_tools) and local_tools[-1] - local_tools[0] + 1 == len(local_tools):
+                p.tool_lo, p.tool_hi = int(local_tools[0]), int(local_tools[-1]) + 1
             params.append(p)
-            tools = np.nonzero(sc.kinds == Kind.TOOL)[0].astype(np.int32) + sc.offset
+            tools = local_tools.astype(np.int32) + sc.offset
             tool_slots.append(tools)
             tool_start.append(tool_start[-1] + len(tools))
         if not params:

@@ -86,6 +86,10 @@ class SceneParams:
     contain: int  # 1: clamp FILLING into [lo, hi]
     lo: wp.vec3
     hi: wp.vec3
+    # the scene's TOOL particles as scene-local slots [tool_lo, tool_hi) when they are one
+    # run (a scene's slots are grouped by kind), else tool_lo == tool_hi
+    tool_lo: int
+    tool_hi: int
 
 
 @wp.struct
@@ -420,6 +424,23 @@ def visit_mode(p: SceneParams, i: int, xi: wp.vec3, rebuilding: int, fast: wp.ar
     if p.epoch_grid == 1:
         return wp.vec3i(fast_i, near, wp.max(fast_i, near))
     return wp.vec3i(wp.max(fast_i, near), 0, 0)
+
+
+@wp.func
+def other_fast_bits(p: SceneParams, ki: int, w: int, bits: wp.uint32) -> wp.uint32:
+    # Fast-bits word w as a forces pass visits it: a TOOL particle's without the scene's
+    # tool particles, which exert no force on each other (pair_interacts) and are fast
+    # whenever the tool moves: each of them sat through all of its tool's state loads.
+    if ki != KIND_TOOL or p.tool_hi <= p.tool_lo:
+        return bits
+    lo = wp.clamp(p.tool_lo - 32 * w, 0, 32)
+    hi = wp.clamp(p.tool_hi - 32 * w, 0, 32)
+    if hi <= lo:
+        return bits
+    run = wp.uint32(0xFFFFFFFF)
+    if hi - lo < 32:
+        run = ((wp.uint32(1) << wp.uint32(hi - lo)) - wp.uint32(1)) << wp.uint32(lo)
+    return bits & ~run
 
 
 @wp.func
@@ -1191,7 +1212,7 @@ def particle_forces(
     if mode[2] == 1:
         # the fast particles in slot order (self among them when fast: no force)
         for w in range(p.bit_words):
-            bits = fast_bits[p.bit_offset + w]
+            bits = other_fast_bits(p, ki, w, fast_bits[p.bit_offset + w])
             while bits != wp.uint32(0):
                 low = bits & (wp.uint32(0) - bits)
                 bits = bits ^ low
@@ -1572,7 +1593,7 @@ def forces_tiled(
             w = w0 + lane
             word = wp.uint32(0)
             if w < p.bit_words:
-                word = fast_bits[p.bit_offset + w]
+                word = other_fast_bits(p, ki, w, fast_bits[p.bit_offset + w])
             bits = word
             held = wp.uint32(0)
             mine = int(0)

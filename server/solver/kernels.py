@@ -512,7 +512,7 @@ def walk_density(
 ) -> float:
     # Eqn 6 over a large scene's walker's walk of the current grid (reach h, self
     # included); a small scene's fast particle walks the epoch grid and records its
-    # neighbours on the way (walk_listing_density).
+    # neighbours on the way (rebuild_neighbours' walk).
     r = p.h
     r2 = p.h2
     wb = walk_bounds(p, xi, r)
@@ -528,47 +528,6 @@ def walk_density(
                     w = p.h2 - r2j
                     acc += mass[j] * w * w * w
     return acc
-
-
-@wp.func
-def walk_listing_density(
-    i: int,
-    xi: wp.vec3,
-    p: SceneParams,
-    x: wp.array[wp.vec3],
-    mass: wp.array[float],
-    order: wp.array[wp.int32],
-    first: wp.array[wp.int32],
-    fast: wp.array[wp.int32],
-    max_neighbours: int,
-    nbr: wp.array[wp.int32],
-):
-    # A small scene's fast particle: eqn 6 over its walk of the epoch grid (each non-fast
-    # particle binned within skin/2 of where it is now; the fast ones skipped: they come
-    # from the fast bits, self among them), at the forces pass's reach (r_search + skin/2),
-    # recording the non-fast particles within it in walk order into its list: the forces
-    # pass then takes this list instead of walking the grid again. Its epoch list is not
-    # read again (fast until the next epoch). Terms within h are the same, in the same
-    # order, as at the density reach: the same sum. Returns (density sum, entries).
-    wb = walk_bounds(p, xi, p.r_fast_s)
-    acc = float(0.0)
-    count = int(0)
-    for z in range(wb[2], wb[3] + 1):
-        for y in range(wb[0], wb[1] + 1):
-            rng = row_range(p, xi, y, z, p.r2_fast_s, first)
-            for q in range(rng[0], rng[1]):
-                j = order[q]
-                if fast[j] == 0:
-                    d = xi - x[j]
-                    r2j = wp.dot(d, d)
-                    if r2j < p.h2:
-                        w = p.h2 - r2j
-                        acc += mass[j] * w * w * w
-                    if r2j < p.r2_fast_s:
-                        if count < max_neighbours:
-                            nbr[i * max_neighbours + count] = j - p.slot_offset
-                        count += 1
-    return acc, count
 
 
 @wp.func
@@ -642,35 +601,44 @@ def rebuild_neighbours(
     nbr: wp.array[wp.int32],
     kind: wp.array[wp.int32],
     is_wall: int,
+    r_reach: float,
+    r2_reach: float,
+    fast: wp.array[wp.int32],
+    skip_fast: int,
 ):
-    # Walks the grid: records every other particle within the list radius in walk order
+    # Walks the grid: records every other particle within r_reach in walk order
     # (scene-local slots, so a relayout copies lists bit for bit) and sums eqn 6 on the way
-    # (self included). A WALL particle records no WALL neighbours: walls never move, so
-    # their share of its density is summed here once per epoch (static_sum) and its list
-    # holds only what moves. Returns (density sum, neighbour count, static_sum), unnormalised.
-    wb = walk_bounds(p, xi, wp.sqrt(p.r2_list))
+    # (self included). An epoch's walk (reach: the list radius): a WALL particle records no
+    # WALL neighbours: walls never move, so their share of its density is summed here once
+    # per epoch (static_sum) and its list holds only what moves. A small scene's fast
+    # particle's walk of the epoch grid (skip_fast 1, reach r_search + skin/2: the forces
+    # pass's): the fast ones skipped (they come from the fast bits, self among them); the
+    # forces pass takes what it records instead of walking again (it is not read after:
+    # fast until the next epoch). Returns (density sum, entries, static_sum), unnormalised.
+    wb = walk_bounds(p, xi, r_reach)
     base = i * max_neighbours
     count = int(0)
     acc = float(0.0)
     static_sum = float(0.0)
     for z in range(wb[2], wb[3] + 1):
         for y in range(wb[0], wb[1] + 1):
-            rng = row_range(p, xi, y, z, p.r2_list, first)
+            rng = row_range(p, xi, y, z, r2_reach, first)
             for q in range(rng[0], rng[1]):
                 j = order[q]
-                d = xi - x[j]
-                r2 = wp.dot(d, d)
-                static_pair = is_wall == 1 and kind[j] == KIND_WALL
-                if r2 < p.h2:
-                    w = p.h2 - r2
-                    c = mass[j] * w * w * w
-                    acc += c
-                    if static_pair:
-                        static_sum += c
-                if r2 < p.r2_list and j != i and not static_pair:
-                    if count < max_neighbours:
-                        nbr[base + count] = j - p.slot_offset
-                    count += 1
+                if skip_fast == 0 or fast[j] == 0:
+                    d = xi - x[j]
+                    r2 = wp.dot(d, d)
+                    static_pair = is_wall == 1 and kind[j] == KIND_WALL
+                    if r2 < p.h2:
+                        w = p.h2 - r2
+                        c = mass[j] * w * w * w
+                        acc += c
+                        if static_pair:
+                            static_sum += c
+                    if r2 < r2_reach and j != i and not static_pair:
+                        if count < max_neighbours:
+                            nbr[base + count] = j - p.slot_offset
+                        count += 1
     return acc, count, static_sum
 
 
@@ -842,8 +810,9 @@ def particle_density(
         is_wall = int(0)
         if kind[i] == KIND_WALL:
             is_wall = 1
-        acc, count, static_sum = rebuild_neighbours(i, xi, p, x, mass, order, first,
-                                                    max_neighbours, nbr, kind, is_wall)
+        acc, count, static_sum = rebuild_neighbours(
+            i, xi, p, x, mass, order, first, max_neighbours, nbr, kind, is_wall,
+            wp.sqrt(p.r2_list), p.r2_list, fast, 0)
         static_rho[i] = static_sum
         nnbr[i] = count  # > max_neighbours: overflowed, forces walk the grid
         x_built[i] = xi  # a fast particle stays fast until the next epoch
@@ -852,8 +821,9 @@ def particle_density(
         mode = visit_mode(p, i, xi, 0, fast, near_fast)
         if mode[0] == 1:
             if p.epoch_grid == 1:
-                acc, count = walk_listing_density(i, xi, p, x, mass, order, first, fast,
-                                                  max_neighbours, nbr)
+                acc, count, _ = rebuild_neighbours(i, xi, p, x, mass, order, first,
+                                                   max_neighbours, nbr, kind, 0, p.r_fast_s,
+                                                   p.r2_fast_s, fast, 1)
                 nnbr[i] = walker_count(count, max_neighbours)
             else:
                 acc = walk_density(xi, p, x, mass, order, first)
@@ -1360,10 +1330,10 @@ def density_pressure_tiled(
     acc = float(0.0)
     rebuild = scene_rebuilds(p, s, stale, nfast)
     mode = visit_mode(p, i, xi, rebuild, fast, near_fast)
-    skip = mode[0] * p.epoch_grid  # a small scene's fast particle (walk_listing_density)
+    skip = mode[0] * p.epoch_grid  # a small scene's fast particle (rebuild_neighbours' walk)
     if rebuild == 1 or mode[0] == 1:
         # an epoch's walk of the fresh grid, or a walker's (a small scene's records its
-        # walk list, as walk_listing_density; the fast bits below)
+        # walk list, as rebuild_neighbours; the fast bits below)
         listing = rebuild == 1 or skip == 1
         r2_walk = p.h2
         r_walk = p.h

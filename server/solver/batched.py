@@ -57,6 +57,7 @@ _SLOT_ARRAYS: dict[str, type] = {
     "fast": wp.int32,  # 1: moved over skin/2 since the epoch (until the next: state too)
 }
 _BOND_ARRAYS = ("bonds0", "bonds1")
+_BOND_COUNTS = ("nb0", "nb1")  # entries of each, per slot
 # A substep's scratch, two sets by substep parity: the launch that finishes one substep
 # clears its set while it starts the next substep in the other (finish_then_keys); the
 # odd substeps' arrays are these names with ODD_SET appended. Scene blocks use the even set.
@@ -742,7 +743,7 @@ class BatchedSolver:
                 zi = wp.array(np.full(m, int(K.BOND_PARTIAL), np.int32), dtype=wp.int32,
                               device=dev)
                 zv = wp.zeros(m, dtype=wp.vec3, device=dev)
-                for name in ("nb0", "nb1"):
+                for name in _BOND_COUNTS:
                     wp.launch(K.scatter_int, dim=m, inputs=[cidx, zi, a[name]], device=dev)
                 wp.launch(K.scatter_vec3, dim=m, inputs=[cidx, zv, a["v"]], device=dev)
             sc.kinds[idx_h] = kinds
@@ -841,8 +842,7 @@ class BatchedSolver:
 
         for k in range(self.substeps):
             g = parity + k
-            bp, np_ = a[_BOND_ARRAYS[g % 2]], a["nb0" if g % 2 == 0 else "nb1"]
-            bn, nn = a[_BOND_ARRAYS[(g + 1) % 2]], a["nb1" if g % 2 == 0 else "nb0"]
+            bp, np_, bn, nn = self._bonds_of(g)
             alpha = (k + 1) / self.substeps
             stale, nfast, near_fast, fast_bits, _ = (
                 self._scratch(name, g) for name in _SCRATCH_ARRAYS)
@@ -873,6 +873,14 @@ class BatchedSolver:
             *finish_inputs(last, 1.0, 1 if self.substeps == 1 else 0), mark_lanes,
             finish_threads * mark_lanes]))
         return ops
+
+    def _bonds_of(self, g: int) -> list:
+        """(bonds, counts) substep g reads, then those it writes: the two sets alternate
+        by substep parity on the launch path (scene blocks keep one order a step)."""
+        a = self._arrays
+        read, write = g % 2, (g + 1) % 2
+        return [a[_BOND_ARRAYS[read]], a[_BOND_COUNTS[read]],
+                a[_BOND_ARRAYS[write]], a[_BOND_COUNTS[write]]]
 
     @property
     def scene_blocks(self) -> bool:
@@ -929,8 +937,7 @@ class BatchedSolver:
                 1.0 / self.substeps, semi, self.max_neighbours, self.max_bonds]
         # the bonds of the step before are in the arrays of this parity (the launch
         # path's alternation; after a scene-blocks step both arrays hold them)
-        bonds = [a[_BOND_ARRAYS[parity % 2]], a["nb0" if parity % 2 == 0 else "nb1"],
-                 a[_BOND_ARRAYS[(parity + 1) % 2]], a["nb1" if parity % 2 == 0 else "nb0"]]
+        bonds = self._bonds_of(parity)
         if dev.is_cuda:
             return self._scene_steps_record(nsc * blocks, threads,
                                             [blocks, 0, 1, *head, 1, lanes, 0], bonds)

@@ -50,7 +50,8 @@ def _substep_by_ops(solver: BatchedSolver, inspect) -> None:
     ops = solver._ops_for(parity, solver._step_width())
     keys, sort, density, forces, finish = ops
     keys()
-    inspect.before_sort(solver)
+    if hasattr(inspect, "before_sort"):
+        inspect.before_sort(solver)
     sort()
     density()
     inspect.after_density(solver)
@@ -62,6 +63,19 @@ def _substep_by_ops(solver: BatchedSolver, inspect) -> None:
     for sc in solver._scenes.values():
         sc.pose_from[:] = sc.pose_to
     solver._poses_dirty = True
+
+
+def _stir(solver: BatchedSolver, sid: int, geo: dict, inspect, steps: int,
+          warm_up: int = 40) -> None:
+    """The bench's stirring (a revolution in 400 steps): the tool outruns its lists' skin
+    within a few substeps, so its particles and a few splashes are fast most of the time.
+    After warm_up steps, each substep op by op, inspected (_substep_by_ops)."""
+    for k in range(steps):
+        solver.set_tool_pose(sid, paper_tool_path(geo, k), IDENTITY)
+        if k < warm_up:
+            solver.step()
+        else:
+            _substep_by_ops(solver, inspect)
 
 
 class _DensityCheck:
@@ -95,14 +109,7 @@ def test_density_equals_the_all_pairs_sum_with_fast_particles(device: str, grid_
                            scene_blocks=False)  # the launch path, op by op
     sid = solver.add_scene(spec)
     check = _DensityCheck(sid, h)
-    # the bench's stirring (a revolution in 400 steps): the tool outruns its lists' skin
-    # within a few substeps, so its particles and a few splashes are fast most of the time
-    for k in range(120):
-        solver.set_tool_pose(sid, paper_tool_path(geo, k), IDENTITY)
-        if k < 40:
-            solver.step()
-            continue
-        _substep_by_ops(solver, check)
+    _stir(solver, sid, geo, check, 120)
     assert check.checked == 80
     assert check.with_fast > 40, check.with_fast  # the fast-particle paths were exercised
     if epoch_grid:
@@ -124,9 +131,6 @@ class _ForceCheck:
         self.gravity = np.asarray(spec.gravity)
         self.worst = 0.0
         self.checked = self.fast_checked = 0
-
-    def before_sort(self, solver: BatchedSolver) -> None:
-        pass
 
     def after_density(self, solver: BatchedSolver) -> None:
         # what the forces pass reads: this substep's positions, velocities and pressures
@@ -176,12 +180,7 @@ def test_forces_equal_the_all_pairs_sum_with_fast_particles(device: str, grid_mo
                            scene_blocks=False)
     sid = solver.add_scene(spec)
     check = _ForceCheck(solver, sid, spec)
-    for k in range(70):
-        solver.set_tool_pose(sid, paper_tool_path(geo, k), IDENTITY)
-        if k < 40:
-            solver.step()
-            continue
-        _substep_by_ops(solver, check)
+    _stir(solver, sid, geo, check, 70)
     assert check.checked == 30
     assert check.fast_checked > 300, check.fast_checked  # the fast paths were exercised
     assert check.worst < 1e-4, check.worst  # float32 sums: no pair missed or doubled

@@ -135,26 +135,71 @@ def claim(claimed: wp.array[wp.int32], c: int, chunk: int) -> int:
 
 
 @wp.func
-def piece_start(claimed: wp.array[wp.int32], c: int, lo: int, lane: int, chunk: int) -> int:
-    # chunk 0: the lane's share is one strided piece from lo + lane (CUDA: neighbouring
-    # lanes, neighbouring slots); else the first chunk it claims
-    if chunk == 0:
-        return lo + lane
-    return lo + claim(claimed, c, chunk)
+def lead_lanes(p: SceneParams, lanes: int, chunk: int) -> int:
+    # Strided shares (chunk 0: CUDA, CPU fibers): the first warps' lanes take the scene's
+    # tool particles, one each, and no other slot. The tool's particles are all fast
+    # while it moves: each walks the grid in the density pass, the longest chain of a
+    # substep; in plain slot order the tool's run fell on lanes that also held a filling
+    # slot, so the density and force phases waited for a walker and a filling particle
+    # in one thread. Whole warps, so no warp mixes a walker with list sums. 0: plain
+    # strides (no tool run, or too few lanes to spare; chunks claimed on host threads).
+    t = p.tool_hi - p.tool_lo
+    if chunk > 0 or t <= 0:
+        return 0
+    lead = (t + 31) // 32 * 32
+    if 2 * lead > lanes:
+        return 0
+    return lead
 
 
 @wp.func
-def piece_stop(start: int, end: int, chunk: int) -> int:
-    if chunk == 0:
-        return end
-    return wp.min(start + chunk, end)
+def lane_share(p: SceneParams, lane: int, lanes: int, lead: int) -> wp.vec3i:
+    # (first, end, step) of a lane's share in share order (share_slot): with lead lanes,
+    # lane < lead has tool particle `lane` (if any), the others stride over the rest
+    n = p.slot_end - p.slot_offset
+    if lead == 0:
+        return wp.vec3i(lane, n, lanes)
+    t = p.tool_hi - p.tool_lo
+    if lane < lead:
+        return wp.vec3i(lane, t, lead)
+    return wp.vec3i(t + lane - lead, n, lanes - lead)
 
 
 @wp.func
-def next_piece(claimed: wp.array[wp.int32], c: int, lo: int, end: int, chunk: int) -> int:
+def share_slot(p: SceneParams, u: int, lead: int) -> int:
+    # The slot at share position u: with lead lanes the tool's run first, then the other
+    # slots in slot order (neighbouring lanes, neighbouring slots); else slot order.
+    t = int(0)
+    if lead > 0:
+        t = p.tool_hi - p.tool_lo
+    if u < t:
+        return p.slot_offset + p.tool_lo + u
+    k = u - t
+    if k >= p.tool_lo:
+        k += t
+    return p.slot_offset + k
+
+
+@wp.func
+def piece_start(claimed: wp.array[wp.int32], c: int, share: wp.vec3i, chunk: int) -> int:
+    # chunk 0: the lane's share is one strided piece; else the first chunk it claims
     if chunk == 0:
-        return end
-    return lo + claim(claimed, c, chunk)
+        return share[0]
+    return claim(claimed, c, chunk)
+
+
+@wp.func
+def piece_stop(start: int, share: wp.vec3i, chunk: int) -> int:
+    if chunk == 0:
+        return share[1]
+    return wp.min(start + chunk, share[1])
+
+
+@wp.func
+def next_piece(claimed: wp.array[wp.int32], c: int, share: wp.vec3i, chunk: int) -> int:
+    if chunk == 0:
+        return share[1]
+    return claim(claimed, c, chunk)
 
 
 @wp.func
@@ -355,44 +400,51 @@ def scene_substep(
         if lane == 0:
             unsorted[s] = 0  # every lane read it before the sort's barriers
     # Density, forces and integration in slot order: each lane takes strided pieces
-    # (chunk 0: CUDA, neighbouring threads on neighbouring slots) or claims runs of
+    # (chunk 0: CUDA, neighbouring threads on neighbouring slots; the tool's particles
+    # first, on lanes of their own: lead_lanes) or claims runs of
     # `chunk` slots from the pass's counter (host threads: a core that runs slower, or
     # starts later, takes fewer). Slot order, not the grid's: a scene's slots are grouped
     # by kind, so a warp's threads take the same path (walls leave the forces pass at
     # once); in cell order half a warp's threads sat idle (H100, Nsight Compute: 14 of 32
     # active; batch32 1.06-1.07x in slot order). Each particle's sums are its own,
     # whoever works it: same bits.
-    stride = lanes
+    lead = lead_lanes(p, lanes, chunk)
+    share = lane_share(p, lane, lanes, lead)
+    n = share[1]  # where this lane's share ends (a tool lane's: the tool's particles)
+    stride = share[2]
     if chunk > 0:
         stride = 1
-    q0 = int(piece_start(claimed, 3 * s, lo, lane, chunk))
-    while q0 < hi:
-        for q in range(q0, piece_stop(q0, hi, chunk), stride):
+    u0 = int(piece_start(claimed, 3 * s, share, chunk))
+    while u0 < n:
+        for u in range(u0, piece_stop(u0, share, chunk), stride):
+            q = share_slot(p, u, lead)
             K.particle_density(q, x, kind, mass, rest_density, k_pressure, scene,
                                params, order, first, stale, fast, nfast, near_fast,
                                fast_bits, max_neighbours, nbr, nnbr, x_built, static_rho,
                                rho, volume, pressure, v, viscosity, k_adhesion, nstate)
-        q0 = next_piece(claimed, 3 * s, lo, hi, chunk)
+        u0 = next_piece(claimed, 3 * s, share, chunk)
     phase = scene_barrier(arrived, sense, stalled, s, blocks, phase, barrier_cfg)
-    q0 = piece_start(claimed, 3 * s + 1, lo, lane, chunk)
-    while q0 < hi:
-        for q in range(q0, piece_stop(q0, hi, chunk), stride):
+    u0 = piece_start(claimed, 3 * s + 1, share, chunk)
+    while u0 < n:
+        for u in range(u0, piece_stop(u0, share, chunk), stride):
+            q = share_slot(p, u, lead)
             K.particle_forces(q, x, v, kind, mass, k_adhesion, viscosity, rho, volume,
                               pressure, scene, params, order, first, stale, fast, nfast,
                               near_fast, fast_bits, max_neighbours, nbr, nnbr, list_bonds,
                               max_bonds, bonds_prev, nbonds_prev, bonds_next, nbonds_next,
                               overflow, overflow_row, accel, tool_f, flags, nstate)
-        q0 = next_piece(claimed, 3 * s + 1, lo, hi, chunk)
+        u0 = next_piece(claimed, 3 * s + 1, share, chunk)
     phase = scene_barrier(arrived, sense, stalled, s, blocks, phase, barrier_cfg)
     # finish: integrate, carry the bonds over, sum the tool force, clear the scene's
     # per-substep scratch (nobody reads it after the forces pass; the counts are zero
     # again after any sort)
-    q0 = piece_start(claimed, 3 * s + 2, lo, lane, chunk)
-    while q0 < hi:
-        for i in range(q0, piece_stop(q0, hi, chunk), stride):
+    u0 = piece_start(claimed, 3 * s + 2, share, chunk)
+    while u0 < n:
+        for u in range(u0, piece_stop(u0, share, chunk), stride):
+            i = share_slot(p, u, lead)
             K.integrate_particle(i, x, v, accel, kind, scene, params, dt, semi_implicit, bad)
             carry_bonds(i, max_bonds, bonds_prev, nbonds_prev, bonds_next, nbonds_next)
-        q0 = next_piece(claimed, 3 * s + 2, lo, hi, chunk)
+        u0 = next_piece(claimed, 3 * s + 2, share, chunk)
     c0 = p.cell_offset
     for c in range(c0 + lane, c0 + p.nx * p.ny * p.nz, lanes):
         near_fast[c] = 0

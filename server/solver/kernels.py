@@ -623,22 +623,94 @@ def rebuild_neighbours(
     for z in range(wb[2], wb[3] + 1):
         for y in range(wb[0], wb[1] + 1):
             rng = row_range(p, xi, y, z, r2_reach, first)
-            for q in range(rng[0], rng[1]):
-                j = order[q]
-                if skip_fast == 0 or fast[j] == 0:
-                    d = xi - x[j]
-                    r2 = wp.dot(d, d)
-                    static_pair = is_wall == 1 and kind[j] == KIND_WALL
-                    if r2 < p.h2:
-                        w = p.h2 - r2
-                        c = mass[j] * w * w * w
-                        acc += c
-                        if static_pair:
-                            static_sum += c
-                    if r2 < r2_reach and j != i and not static_pair:
-                        if count < max_neighbours:
-                            nbr[base + count] = j - p.slot_offset
-                        count += 1
+            acc, count, static_sum = walk_row_pairs(
+                i, rng, xi, p, x, mass, order, nbr, base, max_neighbours, kind, is_wall,
+                r2_reach, fast, skip_fast, 1, acc, count, static_sum)
+    return acc, count, static_sum
+
+
+@wp.func
+def walk_row_pairs(
+    i: int,
+    rng: wp.vec2i,
+    xi: wp.vec3,
+    p: SceneParams,
+    x: wp.array[wp.vec3],
+    mass: wp.array[float],
+    order: wp.array[wp.int32],
+    nbr: wp.array[wp.int32],
+    base: int,
+    max_neighbours: int,
+    kind: wp.array[wp.int32],
+    is_wall: int,
+    r2_reach: float,
+    fast: wp.array[wp.int32],
+    skip_fast: int,
+    write: int,
+    acc: float,
+    count: int,
+    static_sum: float,
+):
+    # A walk's row (sorted positions rng) two candidates at a time, their loads in flight
+    # together: a candidate's position waits on its slot, so one at a time a walk was a
+    # chain of two dependent loads a candidate, the longest thread of a substep where one
+    # thread walks. Visited in walk order: the same bits. write 0: count only (the tiled
+    # pass's first look at a row, before the scan places its entries)
+    for q in range(rng[0], rng[1], 2):
+        j0 = order[q]
+        j1 = order[wp.min(q + 1, rng[1] - 1)]  # j0 again past the row's end
+        x0 = x[j0]
+        x1 = x[j1]
+        m0 = mass[j0]
+        m1 = mass[j1]
+        acc, count, static_sum = walk_candidate(
+            i, j0, xi, x0, m0, p, nbr, base, max_neighbours, kind, is_wall, r2_reach, fast,
+            skip_fast, write, acc, count, static_sum)
+        if q + 1 < rng[1]:
+            acc, count, static_sum = walk_candidate(
+                i, j1, xi, x1, m1, p, nbr, base, max_neighbours, kind, is_wall, r2_reach,
+                fast, skip_fast, write, acc, count, static_sum)
+    return acc, count, static_sum
+
+
+@wp.func
+def walk_candidate(
+    i: int,
+    j: int,
+    xi: wp.vec3,
+    xj: wp.vec3,
+    mj: float,
+    p: SceneParams,
+    nbr: wp.array[wp.int32],
+    base: int,
+    max_neighbours: int,
+    kind: wp.array[wp.int32],
+    is_wall: int,
+    r2_reach: float,
+    fast: wp.array[wp.int32],
+    skip_fast: int,
+    write: int,
+    acc: float,
+    count: int,
+    static_sum: float,
+):
+    # A walk's step for one candidate j (position and mass loaded): its eqn 6 term, and
+    # its list entry when within reach (written at `count` if write is 1)
+    if skip_fast == 1 and fast[j] != 0:
+        return acc, count, static_sum
+    d = xi - xj
+    r2 = wp.dot(d, d)
+    static_pair = is_wall == 1 and kind[j] == KIND_WALL
+    if r2 < p.h2:
+        w = p.h2 - r2
+        c = mj * w * w * w
+        acc += c
+        if static_pair:
+            static_sum += c
+    if r2 < r2_reach and j != i and not static_pair:
+        if write == 1 and count < max_neighbours:
+            nbr[base + count] = j - p.slot_offset
+        count += 1
     return acc, count, static_sum
 
 

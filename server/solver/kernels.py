@@ -625,7 +625,7 @@ def rebuild_neighbours(
             rng = row_range(p, xi, y, z, r2_reach, first)
             acc, count, static_sum = walk_row_pairs(
                 i, rng, xi, p, x, mass, order, nbr, base, max_neighbours, kind, is_wall,
-                r2_reach, fast, skip_fast, 1, acc, count, static_sum)
+                r2_reach, fast, skip_fast, acc, count, static_sum)
     return acc, count, static_sum
 
 
@@ -646,7 +646,6 @@ def walk_row_pairs(
     r2_reach: float,
     fast: wp.array[wp.int32],
     skip_fast: int,
-    write: int,
     acc: float,
     count: int,
     static_sum: float,
@@ -654,8 +653,9 @@ def walk_row_pairs(
     # A walk's row (sorted positions rng) two candidates at a time, their loads in flight
     # together: a candidate's position waits on its slot, so one at a time a walk was a
     # chain of two dependent loads a candidate, the longest thread of a substep where one
-    # thread walks. Visited in walk order: the same bits. write 0: count only (the tiled
-    # pass's first look at a row, before the scan places its entries)
+    # thread walks (scene blocks: batch32 1.02-1.03x, H200). Visited in walk order: the
+    # same bits. (The tiled pass's rows stay one at a time: pairs there cost 16 registers
+    # and measured nothing.)
     for q in range(rng[0], rng[1], 2):
         j0 = order[q]
         j1 = order[wp.min(q + 1, rng[1] - 1)]  # j0 again past the row's end
@@ -665,11 +665,11 @@ def walk_row_pairs(
         m1 = mass[j1]
         acc, count, static_sum = walk_candidate(
             i, j0, xi, x0, m0, p, nbr, base, max_neighbours, kind, is_wall, r2_reach, fast,
-            skip_fast, write, acc, count, static_sum)
+            skip_fast, acc, count, static_sum)
         if q + 1 < rng[1]:
             acc, count, static_sum = walk_candidate(
                 i, j1, xi, x1, m1, p, nbr, base, max_neighbours, kind, is_wall, r2_reach,
-                fast, skip_fast, write, acc, count, static_sum)
+                fast, skip_fast, acc, count, static_sum)
     return acc, count, static_sum
 
 
@@ -689,13 +689,12 @@ def walk_candidate(
     r2_reach: float,
     fast: wp.array[wp.int32],
     skip_fast: int,
-    write: int,
     acc: float,
     count: int,
     static_sum: float,
 ):
     # A walk's step for one candidate j (position and mass loaded): its eqn 6 term, and
-    # its list entry when within reach (written at `count` if write is 1)
+    # its list entry when within reach
     if skip_fast == 1 and fast[j] != 0:
         return acc, count, static_sum
     d = xi - xj
@@ -708,7 +707,7 @@ def walk_candidate(
         if static_pair:
             static_sum += c
     if r2 < r2_reach and j != i and not static_pair:
-        if write == 1 and count < max_neighbours:
+        if count < max_neighbours:
             nbr[base + count] = j - p.slot_offset
         count += 1
     return acc, count, static_sum

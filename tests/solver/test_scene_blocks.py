@@ -148,42 +148,48 @@ def test_scene_blocks_with_many_lanes_on_cpu_blocks_match_one_lane(device: str,
 
 @wp.kernel
 def _count_shares(params: wp.array[K.SceneParams], lanes: int, chunk: int,
-                  visits: wp.array[wp.int32]):
+                  visits: wp.array[wp.int32], owner: wp.array[wp.int32]):
     lane = wp.tid()
     p = params[0]
     lead = B.lead_lanes(p, lanes, chunk)
     share = B.lane_share(p, lane, lanes, lead)
     for u in range(share[0], share[1], share[2]):
-        wp.atomic_add(visits, B.share_slot(p, u, lead), 1)
+        slot = B.share_slot(p, u, lead)
+        wp.atomic_add(visits, slot, 1)
+        owner[slot] = lane
 
 
-@pytest.mark.parametrize(("slots", "tool", "lanes"), [
-    ((100, 3040), (2898, 2940), 2048),  # the paper scene's tool at the end, padding after
-    ((0, 2940), (0, 42), 2048),  # the tool first
-    ((0, 2940), (1500, 1542), 512),  # the tool inside, more slots than lanes x 2
-    ((0, 2940), (0, 0), 2048),  # no tool run: plain strides
-    ((0, 200), (100, 142), 64),  # too few lanes to spare whole warps: plain strides
-    ((0, 40), (0, 40), 128),  # a scene of tool particles only
+@pytest.mark.parametrize(("slots", "tool", "lanes", "tool_lanes"), [
+    ((100, 3040), (2898, 2940), 2048, 64),  # the paper scene's tool at the end, padding after
+    ((0, 2940), (0, 42), 2048, 64),  # the tool first
+    ((0, 2940), (1500, 1542), 512, 64),  # the tool inside, more slots than lanes x 2
+    ((0, 2940), (0, 0), 2048, 0),  # no tool run: plain strides
+    ((0, 200), (100, 142), 64, 0),  # too few lanes to spare whole warps: plain strides
+    ((0, 40), (0, 40), 128, 64),  # a scene of tool particles only
 ])
-def test_each_slot_is_in_exactly_one_lanes_share(device: str, slots, tool, lanes) -> None:
+def test_each_slot_is_in_exactly_one_lanes_share(device: str, slots, tool, lanes,
+                                                 tool_lanes) -> None:
     # Strided shares with the tool's particles on lanes of their own: every slot of the
     # scene is worked by exactly one lane of its blocks, none outside it (a slot worked
-    # twice races; one left out never moves).
+    # twice races; one left out never moves); with lanes to spare, the tool's particles
+    # are the first warps' lanes', one each, and those lanes work nothing else.
     p = K.SceneParams()
     p.slot_offset, p.slot_end = slots
     p.tool_lo, p.tool_hi = tool[0] - slots[0], tool[1] - slots[0]
     visits = wp.zeros(slots[1] + 8, dtype=wp.int32, device=device)
+    owner = wp.full(slots[1] + 8, -1, dtype=wp.int32, device=device)
     wp.launch(_count_shares, dim=lanes, device=device,
-              inputs=[wp.array([p], dtype=K.SceneParams, device=device), lanes, 0, visits])
+              inputs=[wp.array([p], dtype=K.SceneParams, device=device), lanes, 0, visits,
+                      owner])
     counts = visits.numpy()
     assert (counts[slots[0]:slots[1]] == 1).all()
     assert counts.sum() == slots[1] - slots[0]
-    lead = int(tool[1] > tool[0] and 2 * 32 * -(-(tool[1] - tool[0]) // 32) <= lanes)
-    # with lanes to spare, the tool's particles are the first lanes' and theirs alone
-    assert lead == (B.lead_lanes(p, lanes, 0) > 0)
-    if lead:
-        first = [B.lane_share(p, k, lanes, B.lead_lanes(p, lanes, 0)) for k in range(2)]
-        assert first[0][1] == tool[1] - tool[0]
+    if tool_lanes:
+        owners = owner.numpy()
+        tool_owners = owners[tool[0]:tool[1]]
+        assert (tool_owners == np.arange(tool[1] - tool[0])).all()
+        rest = np.r_[owners[slots[0]:tool[0]], owners[tool[1]:slots[1]]]
+        assert (rest >= tool_lanes).all()
 
 
 def test_the_cpu_default_switches_shape_with_the_layout_and_keeps_the_bits(device: str) -> None:

@@ -382,8 +382,6 @@ class BatchedSolver:
             skin = self.neighbour_skin * r_s
             p.r2_list = (r_s + skin) ** 2
             p.half_skin2 = (0.5 * skin) ** 2
-            p.r_fast_h = sc.h + 0.5 * skin
-            p.r2_fast_h = p.r_fast_h ** 2
             p.r_fast_s = r_s + 0.5 * skin
             p.r2_fast_s = p.r_fast_s ** 2
             p.adh_a = sc.a

@@ -51,11 +51,10 @@ class SceneParams:
     r2_search: float
     r2_list: float  # (r_search + skin)^2: neighbour lists hold pairs within this, m^2
     half_skin2: float  # (skin / 2)^2: a list stays valid while no particle moved further, m^2
-    # A fast particle's grid walks reach r + skin/2: the grid holds each particle at its
-    # epoch position (x_built), which a non-fast one is within skin/2 of.
-    r_fast_h: float  # h + skin/2 (density), m
-    r2_fast_h: float
-    r_fast_s: float  # r_search + skin/2 (forces), m
+    # A small scene's fast particle walks the epoch grid once a substep, in its density
+    # pass, to r_search + skin/2 (the forces pass takes the list it records): the grid holds
+    # each particle at its epoch position (x_built), which a non-fast one is within skin/2 of.
+    r_fast_s: float  # r_search + skin/2, m
     r2_fast_s: float
     adh_a: float  # A, m
     adh_b: float  # B, m

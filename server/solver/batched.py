@@ -273,6 +273,9 @@ class BatchedSolver:
         new["nbr"] = wp.zeros(n * mn, dtype=wp.int32, device=dev)
         # written by every density pass before the force pass reads it: nothing to copy
         new["nstate"] = wp.zeros(n, dtype=K.NeighbourState, device=dev)
+        # each slot's (x, m) for the one-thread density pass, written by every substep's keys
+        # first (not read by the tiled pass)
+        new["xm"] = wp.zeros(n, dtype=wp.vec4, device=dev)
         offset = 0
         cell_offset = 0
         for sc in order:
@@ -833,10 +836,15 @@ class BatchedSolver:
                     alpha, 1.0 / self.substeps, first, a["force_out"], a["torque_out"],
                     a["bad"], a["tool_partial"], a["tool_arrived"], a["counts"], *sc]
 
+        # the (x, m) records only for the one-thread density pass: the tiled pass's lanes read
+        # x and mass (with the records, paper's step ran 0.97-0.99x on an H100)
+        records_xm = 0 if self._tiled() else 1
+
         def keys_inputs(g: int, alpha: float) -> list:
             # grid_keys' inputs after the pose arrays (finish_then_keys' last ones)
             return [alpha, 1.0 / dt, mn, a["nnbr"], a["x_built"], a["fast"],
-                    *(self._scratch(name, g) for name in _SCRATCH_ARRAYS), mark_lanes]
+                    *(self._scratch(name, g) for name in _SCRATCH_ARRAYS), mark_lanes,
+                    a["mass"], a["xm"], records_xm]
 
         for k in range(self.substeps):
             g = parity + k
@@ -855,8 +863,8 @@ class BatchedSolver:
                     a["nstate"], *keys_inputs(g, alpha), finish_threads * mark_lanes]))
             ops.append(sort_grid_of(g))
             ops.append(rec_pass(K.density_pressure, K.density_pressure_tiled, [
-                a["x"], a["kind"], a["mass"], a["rest_density"], a["k_pressure"], a["scene"],
-                a["params"], a["order"], a["first"], stale, a["fast"], nfast,
+                a["x"], a["xm"], a["kind"], a["mass"], a["rest_density"], a["k_pressure"],
+                a["scene"], a["params"], a["order"], a["first"], stale, a["fast"], nfast,
                 near_fast, fast_bits, mn, a["nbr"], a["nnbr"], a["x_built"],
                 a["static_rho"], a["rho"], a["volume"], a["pressure"], a["v"], a["viscosity"],
                 a["k_adhesion"], a["nstate"]]))
@@ -957,9 +965,9 @@ class BatchedSolver:
     def _scene_steps_record(self, dim: int, threads: int, head: list, bonds: list):
         a = self._arrays
         return wp.launch_tiled(B.scene_steps, dim=[dim], block_dim=threads, inputs=[
-            *head, a["x"], a["v"], a["accel"], a["x_local"], a["x_built"], a["kind"], a["mass"],
-            a["rest_density"], a["k_pressure"], a["k_adhesion"], a["viscosity"], a["rho"],
-            a["volume"], a["pressure"], a["static_rho"], a["scene"], a["params"],
+            *head, a["x"], a["xm"], a["v"], a["accel"], a["x_local"], a["x_built"], a["kind"],
+            a["mass"], a["rest_density"], a["k_pressure"], a["k_adhesion"], a["viscosity"],
+            a["rho"], a["volume"], a["pressure"], a["static_rho"], a["scene"], a["params"],
             a["pose_from_p"], a["pose_from_q"], a["pose_to_p"], a["pose_to_q"], a["stale"],
             a["unsorted"], a["fast"], a["nfast"], a["near_fast"], a["fast_bits"],
             a["sort_now"], a["keys"], a["counts"], a["first"], a["order"], a["scan_part"],

@@ -12,8 +12,11 @@ from __future__ import annotations
 
 import warp as wp
 
-# forward only: no adjoints (halves the CPU compile, ~17 s on the 2-core box)
-wp.set_module_options({"enable_backward": False})
+# forward only: no adjoints (halves the CPU compile, ~17 s on the 2-core box). fast_math is
+# NVRTC's --use_fast_math (approximate division and sqrt, denormals flushed; no finite-math
+# assumption, so the NaN checks stay); Warp's CPU build ignores it, so the CPU keeps its
+# bits. H100: paper 1.02-1.03x, 1m 1.01x.
+wp.set_module_options({"enable_backward": False, "fast_math": True})
 
 KIND_EMPTY = wp.constant(0)
 KIND_FILLING = wp.constant(1)
@@ -278,6 +281,9 @@ def slot_keys(
     fast_bits: wp.array[wp.uint32],
     sort_now: wp.array[wp.int32],
     mark_lanes: int,
+    mass: wp.array[float],
+    xm: wp.array[wp.vec4],
+    records_xm: int,
 ):
     # First of a substep, per slot (grid_keys, finish_then_keys, scene blocks): place TOOL particles
     # from the pose; flag the particle FAST once it has moved more than half the skin since its
@@ -301,6 +307,8 @@ def slot_keys(
         v[i] = (xn - xi) * inv_dt
         xi = xn
         x[i] = xn
+    if records_xm == 1:  # the one-thread density pass's (x, m) record (position_mass)
+        xm[i] = wp.vec4(xi[0], xi[1], xi[2], mass[i])
     if moves_fast(p, i, xi, x_built, fast) == 1:
         fast[i] = 1
         if p.epoch_grid == 1:
@@ -343,6 +351,9 @@ def grid_keys(
     fast_bits: wp.array[wp.uint32],
     sort_now: wp.array[wp.int32],
     mark_lanes: int,
+    mass: wp.array[float],
+    xm: wp.array[wp.vec4],
+    records_xm: int,
 ):
     # dim (slots, mark_lanes): lane 0 runs the slot's keys; with more lanes, all of them
     # then mark a fast particle's cells together (lane 0 skips that part)
@@ -350,7 +361,7 @@ def grid_keys(
     if lane == 0:
         slot_keys(i, x, v, x_local, x_built, kind, scene, params, pose_from_p, pose_from_q,
                   pose_to_p, pose_to_q, alpha, inv_dt, max_neighbours, nnbr, stale, fast,
-                  nfast, near_fast, fast_bits, sort_now, mark_lanes)
+                  nfast, near_fast, fast_bits, sort_now, mark_lanes, mass, xm, records_xm)
     if mark_lanes > 1:
         mark_if_fast(i, lane, mark_lanes, x[i], x_local, x_built, kind, scene, params,
                      pose_from_p, pose_from_q, pose_to_p, pose_to_q, alpha, fast, near_fast)
@@ -504,8 +515,7 @@ def sort_keys(
 def walk_density(
     xi: wp.vec3,
     p: SceneParams,
-    x: wp.array[wp.vec3],
-    mass: wp.array[float],
+    xm: wp.array[wp.vec4],
     order: wp.array[wp.int32],
     first: wp.array[wp.int32],
 ) -> float:
@@ -520,12 +530,12 @@ def walk_density(
         for y in range(wb[0], wb[1] + 1):
             rng = row_range(p, xi, y, z, r2, first)
             for q in range(rng[0], rng[1]):
-                j = order[q]
-                d = xi - x[j]
+                xj, mj = position_mass(xm, order[q])
+                d = xi - xj
                 r2j = wp.dot(d, d)
                 if r2j < p.h2:
                     w = p.h2 - r2j
-                    acc += mass[j] * w * w * w
+                    acc += mj * w * w * w
     return acc
 
 
@@ -592,8 +602,7 @@ def rebuild_neighbours(
     i: int,
     xi: wp.vec3,
     p: SceneParams,
-    x: wp.array[wp.vec3],
-    mass: wp.array[float],
+    xm: wp.array[wp.vec4],
     order: wp.array[wp.int32],
     first: wp.array[wp.int32],
     max_neighbours: int,
@@ -623,7 +632,7 @@ def rebuild_neighbours(
         for y in range(wb[0], wb[1] + 1):
             rng = row_range(p, xi, y, z, r2_reach, first)
             acc, count, static_sum = walk_row_pairs(
-                i, rng, xi, p, x, mass, order, nbr, base, max_neighbours, kind, is_wall,
+                i, rng, xi, p, xm, order, nbr, base, max_neighbours, kind, is_wall,
                 r2_reach, fast, skip_fast, acc, count, static_sum)
     return acc, count, static_sum
 
@@ -634,8 +643,7 @@ def walk_row_pairs(
     rng: wp.vec2i,
     xi: wp.vec3,
     p: SceneParams,
-    x: wp.array[wp.vec3],
-    mass: wp.array[float],
+    xm: wp.array[wp.vec4],
     order: wp.array[wp.int32],
     nbr: wp.array[wp.int32],
     base: int,
@@ -658,10 +666,8 @@ def walk_row_pairs(
     for q in range(rng[0], rng[1], 2):
         j0 = order[q]
         j1 = order[wp.min(q + 1, rng[1] - 1)]  # j0 again past the row's end
-        x0 = x[j0]
-        x1 = x[j1]
-        m0 = mass[j0]
-        m1 = mass[j1]
+        x0, m0 = position_mass(xm, j0)
+        x1, m1 = position_mass(xm, j1)
         acc, count, static_sum = walk_candidate(
             i, j0, xi, x0, m0, p, nbr, base, max_neighbours, kind, is_wall, r2_reach, fast,
             skip_fast, acc, count, static_sum)
@@ -734,6 +740,16 @@ def list_poly6(p: SceneParams, xi: wp.vec3, x: wp.array[wp.vec3], mass: wp.array
 
 
 @wp.func
+def position_mass(xm: wp.array[wp.vec4], j: int):
+    # A neighbour's position and mass from its (x, m) record (slot_keys writes it every
+    # substep): one 16-byte load, one memory sector, where x and mass from their own arrays
+    # were two or three (a vec3 of 12 bytes straddles sectors); 1m's density pass was bound
+    # by these gathers in L2 (Nsight Compute: 86 % of its sectors excessive)
+    q = xm[j]
+    return wp.vec3(q[0], q[1], q[2]), q[3]
+
+
+@wp.func
 def poly6_term(p: SceneParams, xi: wp.vec3, xj: wp.vec3, mj: float) -> float:
     # list_poly6's arithmetic on a neighbour's loaded position and mass (the serial list
     # loop loads them an entry ahead): one expression for every list sum, the same bits
@@ -747,8 +763,7 @@ def list_density(
     i: int,
     xi: wp.vec3,
     p: SceneParams,
-    x: wp.array[wp.vec3],
-    mass: wp.array[float],
+    xm: wp.array[wp.vec4],
     max_neighbours: int,
     nbr: wp.array[wp.int32],
     count: int,
@@ -774,8 +789,7 @@ def list_density(
     if ahead == 1:
         e_next = nbr[base + wp.min(1, top)]
         j0 = p.slot_offset + wp.min(e & LIST_SLOT_MASK, last)
-        xj = x[j0]
-        mj = mass[j0]
+        xj, mj = position_mass(xm, j0)
     for k in range(count):
         j = p.slot_offset + (e & LIST_SLOT_MASK)
         e_after = e
@@ -784,11 +798,9 @@ def list_density(
         if ahead == 1:
             e_after = nbr[base + wp.min(k + 2, top)]
             j_next = p.slot_offset + wp.min(e_next & LIST_SLOT_MASK, last)
-            xj_next = x[j_next]
-            mj_next = mass[j_next]
+            xj_next, mj_next = position_mass(xm, j_next)
         else:
-            xj = x[j]
-            mj = mass[j]
+            xj, mj = position_mass(xm, j)
             e_next = nbr[base + wp.min(k + 1, top)]
         if skip_fast == 0:  # fast[j] read only near a fast particle
             acc += poly6_term(p, xi, xj, mj)
@@ -838,6 +850,7 @@ def store_density(
 def particle_density(
     i: int,
     x: wp.array[wp.vec3],
+    xm: wp.array[wp.vec4],
     kind: wp.array[wp.int32],
     mass: wp.array[float],
     rest_density: wp.array[float],
@@ -881,7 +894,7 @@ def particle_density(
         if kind[i] == KIND_WALL:
             is_wall = 1
         acc, count, static_sum = rebuild_neighbours(
-            i, xi, p, x, mass, order, first, max_neighbours, nbr, kind, is_wall,
+            i, xi, p, xm, order, first, max_neighbours, nbr, kind, is_wall,
             wp.sqrt(p.r2_list), p.r2_list, fast, 0)
         static_rho[i] = static_sum
         nnbr[i] = count  # > max_neighbours: overflowed, forces walk the grid
@@ -891,14 +904,14 @@ def particle_density(
         mode = visit_mode(p, i, xi, 0, fast, near_fast)
         if mode[0] == 1:
             if p.epoch_grid == 1:
-                acc, count, _ = rebuild_neighbours(i, xi, p, x, mass, order, first,
+                acc, count, _ = rebuild_neighbours(i, xi, p, xm, order, first,
                                                    max_neighbours, nbr, kind, 0, p.r_fast_s,
                                                    p.r2_fast_s, fast, 1)
                 nnbr[i] = walker_count(count, max_neighbours)
             else:
-                acc = walk_density(xi, p, x, mass, order, first)
+                acc = walk_density(xi, p, xm, order, first)
         else:
-            acc = list_density(i, xi, p, x, mass, max_neighbours, nbr, nnbr[i],
+            acc = list_density(i, xi, p, xm, max_neighbours, nbr, nnbr[i],
                                list_start(i, p, kind, mass, static_rho), fast, mode[1])
         if mode[2] == 1:
             acc = fast_bits_density(xi, p, x, mass, fast_bits, 0, 1, acc)
@@ -911,6 +924,7 @@ def density_pressure(
     thread: int,
     threads: int,
     x: wp.array[wp.vec3],
+    xm: wp.array[wp.vec4],
     kind: wp.array[wp.int32],
     mass: wp.array[float],
     rest_density: wp.array[float],
@@ -939,7 +953,7 @@ def density_pressure(
 ):
     # CPU: `threads` launches share the sorted slots, interleaved (thread, thread + threads,
     # ...), each on its own host thread; CUDA: one launch (0, 1).
-    particle_density(order[thread + threads * wp.tid()], x, kind, mass, rest_density,
+    particle_density(order[thread + threads * wp.tid()], x, xm, kind, mass, rest_density,
         k_pressure, scene, params, order, first, stale, fast, nfast, near_fast, fast_bits,
         max_neighbours, nbr, nnbr, x_built, static_rho, rho, volume, pressure, v, viscosity,
         k_adhesion, nstate)
@@ -1355,6 +1369,7 @@ def lane_place(on: int, lane: int) -> wp.vec2i:
 def density_pressure_tiled(
     lanes: int,
     x: wp.array[wp.vec3],
+    xm: wp.array[wp.vec4],  # the serial pass's inputs; the lanes here read x and mass
     kind: wp.array[wp.int32],
     mass: wp.array[float],
     rest_density: wp.array[float],
@@ -2015,6 +2030,9 @@ def finish_then_keys(
     fast_bits: wp.array[wp.uint32],
     sort_now: wp.array[wp.int32],
     mark_lanes: int,
+    mass: wp.array[float],
+    xm: wp.array[wp.vec4],
+    records_xm: int,
     n_threads: int,
 ):
     # finish_substep of one substep and grid_keys of the next in one launch (a launch a
@@ -2050,7 +2068,7 @@ def finish_then_keys(
     if lane == 0:
         slot_keys(i, x, v, x_local, x_built, kind, scene, params, pose_from_p, pose_from_q,
                   pose_to_p, pose_to_q, alpha, inv_dt, max_neighbours, nnbr, stale, fast,
-                  nfast, near_fast, fast_bits, sort_now, mark_lanes)
+                  nfast, near_fast, fast_bits, sort_now, mark_lanes, mass, xm, records_xm)
     if mark_lanes > 1:
         mark_if_fast(i, lane, mark_lanes, xi, x_local, x_built, kind, scene, params,
                      pose_from_p, pose_from_q, pose_to_p, pose_to_q, alpha, fast, near_fast)

@@ -27,7 +27,7 @@ import warp as wp
 from . import kernels as K
 from .kernels import SceneParams
 
-wp.set_module_options({"enable_backward": False})
+wp.set_module_options({"enable_backward": False, "fast_math": True})  # as kernels.py
 
 # threads per block on CUDA (a CPU block is one lane unless Warp's CPU blocks); the step
 # kernel's registers capped so that they fit (H100, batch32: 256 threads uncapped 3 525
@@ -322,6 +322,7 @@ def scene_substep(
     atomic_lanes: int,
     chunk: int,
     x: wp.array[wp.vec3],
+    xm: wp.array[wp.vec4],
     v: wp.array[wp.vec3],
     accel: wp.array[wp.vec3],
     x_local: wp.array[wp.vec3],
@@ -390,7 +391,7 @@ def scene_substep(
         for i in range(lo + lane, hi, atomic_lanes):
             K.slot_keys(i, x, v, x_local, x_built, kind, scene, params, pose_from_p,
                         pose_from_q, pose_to_p, pose_to_q, alpha, inv_dt, max_neighbours, nnbr,
-                        stale, fast, nfast, near_fast, fast_bits, sort_now, 1)
+                        stale, fast, nfast, near_fast, fast_bits, sort_now, 1, mass, xm, 1)
     phase = scene_barrier(arrived, sense, stalled, s, blocks, phase, barrier_cfg)
     # a rebuilding scene bins its current positions; after a relayout the epoch ones
     if K.scene_rebuilds(p, s, stale, nfast) == 1 or unsorted[s] == 1:
@@ -418,7 +419,7 @@ def scene_substep(
     while u0 < n:
         for u in range(u0, piece_stop(u0, share, chunk), stride):
             q = share_slot(p, u, lead)
-            K.particle_density(q, x, kind, mass, rest_density, k_pressure, scene,
+            K.particle_density(q, x, xm, kind, mass, rest_density, k_pressure, scene,
                                params, order, first, stale, fast, nfast, near_fast,
                                fast_bits, max_neighbours, nbr, nnbr, x_built, static_rho,
                                rho, volume, pressure, v, viscosity, k_adhesion, nstate)
@@ -478,6 +479,7 @@ def scene_steps(
     atomic_lanes: int,
     chunk: int,
     x: wp.array[wp.vec3],
+    xm: wp.array[wp.vec4],
     v: wp.array[wp.vec3],
     accel: wp.array[wp.vec3],
     x_local: wp.array[wp.vec3],
@@ -558,7 +560,7 @@ def scene_steps(
         phase = scene_substep(
             s, p, lane, lanes, blocks, phase, alpha, first_substep, last_substep, dt, inv_dt,
             semi_implicit, weight, max_neighbours, max_bonds, overflow_row, atomic_lanes, chunk,
-            x, v, accel, x_local, x_built, kind, mass, rest_density, k_pressure, k_adhesion,
+            x, xm, v, accel, x_local, x_built, kind, mass, rest_density, k_pressure, k_adhesion,
             viscosity, rho, volume, pressure, static_rho, scene, params, pose_from_p, pose_from_q,
             pose_to_p, pose_to_q,
             stale, unsorted, fast, nfast, near_fast, fast_bits, sort_now, keys, counts, first,

@@ -11,6 +11,8 @@ reduced in another order, so the two agree to rounding, not to the bit.
 
 from __future__ import annotations
 
+import bisect
+
 import numpy as np
 import pytest
 import warp as wp
@@ -83,18 +85,45 @@ def _same_lists(serial_lists: list, tiled_lists: list) -> None:
     # Every list in the serial visit order (a lane's share, the scans and lane_place that
     # place entries and bonds): entries both runs hold come in the same order. Which
     # pairs are listed or bonded may differ only where the runs' rounding moved a pair
-    # across r_list, A or B, a few particles in thousands; a misplaced entry or bond
-    # changes the lists of every particle that takes that path.
+    # across r_list, A or B, a few particles in thousands; and where it moved a particle
+    # into another cell, its neighbours' walks visit that one particle elsewhere. A
+    # misplaced entry or bond changes the lists of every particle that takes that path.
     assert any(len(b) > 0 for b in serial_lists[-1][0])  # bonds to compare
     for k, (a, b) in enumerate(zip(serial_lists, tiled_lists, strict=True)):
         for what, la, lb in (("bond", a[0], b[0]), ("neighbour", a[1], b[1])):
             differ = 0
+            displaced: set = set()
             for ea, eb in zip(la, lb, strict=True):
                 common = set(ea) & set(eb)
-                assert [e for e in ea if e in common] == [e for e in eb if e in common], (
-                    f"{what} lists in another order after step {k}")
+                displaced |= _out_of_order([e for e in ea if e in common],
+                                           [e for e in eb if e in common])
                 differ += len(common) != len(ea) or len(common) != len(eb)
-            assert differ <= max(2, len(la) // 500), f"{what} lists differ after step {k}"
+            few = max(2, len(la) // 500)
+            assert len(displaced) <= few, (
+                f"{what} lists in another order after step {k}: {len(displaced)} entries "
+                f"displaced, first {[int(e) for e in sorted(displaced)[:8]]}")
+            assert differ <= few, f"{differ} {what} lists differ after step {k}"
+
+
+def _out_of_order(a: list, b: list) -> set:
+    # The entries of a (b: the same entries) outside a longest run they share in order:
+    # those visited at another place of the walk.
+    if a == b:
+        return set()
+    at = {e: n for n, e in enumerate(b)}
+    seq = [at[e] for e in a]
+    tails: list[int] = []  # tails[m]: index in seq of the smallest end of a run of m + 1
+    back = [-1] * len(seq)
+    for n, q in enumerate(seq):
+        m = bisect.bisect_left([seq[t] for t in tails], q)
+        back[n] = tails[m - 1] if m > 0 else -1
+        tails[m:m + 1] = [n]
+    kept = set()
+    n = tails[-1]
+    while n >= 0:
+        kept.add(n)
+        n = back[n]
+    return {e for n, e in enumerate(a) if n not in kept}
 
 
 def test_tiled_passes_with_32_lanes_on_cpu_blocks_match_serial(device: str,

@@ -742,9 +742,10 @@ def list_poly6(p: SceneParams, xi: wp.vec3, x: wp.array[wp.vec3], mass: wp.array
 @wp.func
 def position_mass(xm: wp.array[wp.vec4], j: int):
     # A neighbour's position and mass from its (x, m) record (slot_keys writes it every
-    # substep): one 16-byte load, one memory sector, where x and mass from their own arrays
-    # were two or three (a vec3 of 12 bytes straddles sectors); 1m's density pass was bound
-    # by these gathers in L2 (Nsight Compute: 86 % of its sectors excessive)
+    # substep of a layout without the tiled pass): one memory sector, where x and mass from
+    # their own arrays were two or three (a vec3 of 12 bytes straddles sectors); 1m's
+    # density pass was bound by these gathers in L2 (Nsight Compute: 86 % of its sectors
+    # excessive)
     q = xm[j]
     return wp.vec3(q[0], q[1], q[2]), q[3]
 

@@ -628,53 +628,26 @@ def rebuild_neighbours(
     count = int(0)
     acc = float(0.0)
     static_sum = float(0.0)
+    # A row's candidates two at a time, their loads in flight together: a candidate's
+    # position waits on its slot, so one at a time a walk was a chain of two dependent
+    # loads a candidate, the longest thread of a substep where one thread walks (scene
+    # blocks: batch32 1.02-1.03x, H200). Visited in walk order: the same bits. (The tiled
+    # pass's rows stay one at a time: pairs there cost 16 registers and measured nothing.)
     for z in range(wb[2], wb[3] + 1):
         for y in range(wb[0], wb[1] + 1):
             rng = row_range(p, xi, y, z, r2_reach, first)
-            acc, count, static_sum = walk_row_pairs(
-                i, rng, xi, p, xm, order, nbr, base, max_neighbours, kind, is_wall,
-                r2_reach, fast, skip_fast, acc, count, static_sum)
-    return acc, count, static_sum
-
-
-@wp.func
-def walk_row_pairs(
-    i: int,
-    rng: wp.vec2i,
-    xi: wp.vec3,
-    p: SceneParams,
-    xm: wp.array[wp.vec4],
-    order: wp.array[wp.int32],
-    nbr: wp.array[wp.int32],
-    base: int,
-    max_neighbours: int,
-    kind: wp.array[wp.int32],
-    is_wall: int,
-    r2_reach: float,
-    fast: wp.array[wp.int32],
-    skip_fast: int,
-    acc: float,
-    count: int,
-    static_sum: float,
-):
-    # A walk's row (sorted positions rng) two candidates at a time, their loads in flight
-    # together: a candidate's position waits on its slot, so one at a time a walk was a
-    # chain of two dependent loads a candidate, the longest thread of a substep where one
-    # thread walks (scene blocks: batch32 1.02-1.03x, H200). Visited in walk order: the
-    # same bits. (The tiled pass's rows stay one at a time: pairs there cost 16 registers
-    # and measured nothing.)
-    for q in range(rng[0], rng[1], 2):
-        j0 = order[q]
-        j1 = order[wp.min(q + 1, rng[1] - 1)]  # j0 again past the row's end
-        x0, m0 = position_mass(xm, j0)
-        x1, m1 = position_mass(xm, j1)
-        acc, count, static_sum = walk_candidate(
-            i, j0, xi, x0, m0, p, nbr, base, max_neighbours, kind, is_wall, r2_reach, fast,
-            skip_fast, acc, count, static_sum)
-        if q + 1 < rng[1]:
-            acc, count, static_sum = walk_candidate(
-                i, j1, xi, x1, m1, p, nbr, base, max_neighbours, kind, is_wall, r2_reach,
-                fast, skip_fast, acc, count, static_sum)
+            for q in range(rng[0], rng[1], 2):
+                j0 = order[q]
+                j1 = order[wp.min(q + 1, rng[1] - 1)]  # j0 again past the row's end
+                x0, m0 = position_mass(xm, j0)
+                x1, m1 = position_mass(xm, j1)
+                acc, count, static_sum = walk_candidate(
+                    i, j0, xi, x0, m0, p, nbr, base, max_neighbours, kind, is_wall,
+                    r2_reach, fast, skip_fast, acc, count, static_sum)
+                if q + 1 < rng[1]:
+                    acc, count, static_sum = walk_candidate(
+                        i, j1, xi, x1, m1, p, nbr, base, max_neighbours, kind, is_wall,
+                        r2_reach, fast, skip_fast, acc, count, static_sum)
     return acc, count, static_sum
 
 

@@ -55,6 +55,9 @@ _SLOT_ARRAYS: dict[str, type] = {
     "nnbr": wp.int32,  # entries in the list (> max_neighbours: overflowed)
     "list_bonds": wp.int32,  # 1: the list's entries hold the last bond states (LIST_BONDED)
     "fast": wp.int32,  # 1: moved over skin/2 since the epoch (until the next: state too)
+    # the tiled launch path's flags of odd substeps (its forces pass sets the next
+    # substep's while other blocks read this one's; the other shapes keep one array)
+    "fast_odd": wp.int32,
 }
 _BOND_ARRAYS = ("bonds0", "bonds1")
 _BOND_COUNTS = ("nb0", "nb1")  # entries of each, per slot
@@ -268,6 +271,10 @@ class BatchedSolver:
         dev = self.device
         old = self._arrays
         old_offsets = {sc.sid: sc.offset for sc in order if sc.sid in self._scenes}
+        # which of the two arrays of fast flags holds them now (the tiled launch path's by
+        # parity): both get them, whichever path the new layout takes
+        flags_at = "fast_odd" if old and self._fast(self._substeps_done - 1) is old.get(
+            "fast_odd") else "fast"
         total = sum(sc.capacity for sc in order)
         mb = self.max_bonds
         new: dict[str, wp.array] = {}
@@ -299,6 +306,7 @@ class BatchedSolver:
             # and an end cell of its own: first[] there marks the end of the scene's sorted
             # slots (scene blocks sort each scene in its own range of `order`)
             cell_offset += sc.ncells + 1
+        wp.copy(new["fast_odd" if flags_at == "fast" else "fast"], new[flags_at])
         self._total = total
         self._sentinel = cell_offset  # key of EMPTY slots, sorts last
         self._key_bits = max(1, int(self._sentinel).bit_length())
@@ -802,16 +810,13 @@ class BatchedSolver:
         def rec(kernel, dim, inputs):
             return wp.launch(kernel, dim=dim, inputs=inputs, device=dev, record_cmd=True).launch
 
-        def rec_pass(serial, tiled, inputs, rows=()):
-            # rows: the forces pass's overflow counters per scene (one per host thread)
-            if not self._tiled():
-                nt = self._host_share(width)
-                return self._parallel([
-                    rec(serial, (T - w + nt - 1) // nt, [w, nt, *rows, *inputs])
-                    for w in range(nt)])
-            lanes = self._tile_lanes()
-            return wp.launch(tiled, dim=(T, lanes), inputs=[lanes, *inputs], device=dev,
-                             block_dim=lanes, record_cmd=True).launch
+        def rec_pass(serial, inputs, rows=()):
+            # a serial pass over the host threads; rows: the forces pass's overflow counters
+            # per scene (one per host thread)
+            nt = self._host_share(width)
+            return self._parallel([
+                rec(serial, (T - w + nt - 1) // nt, [w, nt, *rows, *inputs])
+                for w in range(nt)])
 
         def sort_grid_of(g: int):
             # the grid sort of substep g only when some scene rebuilds (sort_now, set by the
@@ -855,38 +860,64 @@ class BatchedSolver:
 
         def keys_inputs(g: int, alpha: float) -> list:
             # grid_keys' inputs after the pose arrays (finish_then_keys' last ones)
-            return [alpha, 1.0 / dt, mn, a["nnbr"], a["x_built"], a["fast"],
-                    *(self._scratch(name, g) for name in _SCRATCH_ARRAYS), mark_lanes,
-                    a["mass"], a["xm"], records_xm]
+            return [alpha, 1.0 / dt, mn, a["nnbr"], a["x_built"], self._fast(g - 1),
+                    self._fast(g), *(self._scratch(name, g) for name in _SCRATCH_ARRAYS),
+                    mark_lanes, a["mass"], a["xm"], records_xm]
 
+        poses = [a["pose_from_p"], a["pose_from_q"], a["pose_to_p"], a["pose_to_q"]]
+        tiled = self._tiled()
         for k in range(self.substeps):
             g = parity + k
             bp, np_, bn, nn = self._bonds_of(g)
             alpha = (k + 1) / self.substeps
             stale, nfast, near_fast, fast_bits, _ = (
                 self._scratch(name, g) for name in _SCRATCH_ARRAYS)
+            fast = self._fast(g)
             if k == 0:
                 ops.append(rec(K.grid_keys, (T, mark_lanes), [
-                    a["x"], a["v"], a["x_local"], a["kind"], a["scene"], a["params"],
-                    a["pose_from_p"], a["pose_from_q"], a["pose_to_p"], a["pose_to_q"],
+                    a["x"], a["v"], a["x_local"], a["kind"], a["scene"], a["params"], *poses,
                     *keys_inputs(g, alpha)]))
-            else:  # the last substep's finish and this one's keys in one launch
+            elif not tiled:  # the last substep's finish and this one's keys in one launch
                 ops.append(rec(K.finish_then_keys, (finish_threads, mark_lanes), [
                     *finish_inputs(g - 1, k / self.substeps, 1 if k == 1 else 0),
                     a["nstate"], *keys_inputs(g, alpha), finish_threads * mark_lanes]))
             ops.append(sort_grid_of(g))
-            ops.append(rec_pass(K.density_pressure, K.density_pressure_tiled, [
+            density_inputs = [
                 a["x"], a["xm"], a["kind"], a["mass"], a["rest_density"], a["k_pressure"],
-                a["scene"], a["params"], a["order"], a["first"], stale, a["fast"], nfast,
+                a["scene"], a["params"], a["order"], a["first"], stale, fast, nfast,
                 near_fast, fast_bits, mn, a["nbr"], a["nnbr"], a["x_built"],
                 a["static_rho"], a["rho"], a["volume"], a["pressure"], a["v"], a["viscosity"],
-                a["k_adhesion"], a["nstate"]]))
-            ops.append(rec_pass(K.forces, K.forces_tiled, rows=(self._threads,), inputs=[
+                a["k_adhesion"], a["nstate"]]
+            forces_inputs = [
                 a["x"], a["v"], a["kind"], a["mass"], a["k_adhesion"], a["viscosity"], a["rho"],
                 a["volume"], a["pressure"], a["scene"], a["params"], a["order"], a["first"],
-                stale, a["fast"], nfast, near_fast, fast_bits, mn, a["nbr"],
+                stale, fast, nfast, near_fast, fast_bits, mn, a["nbr"],
                 a["nnbr"], a["list_bonds"], self.max_bonds, bp, np_, bn, nn, a["overflow"],
-                a["accel"], a["tool_f"], a["flags"], a["nstate"]]))
+                a["accel"], a["tool_f"], a["flags"], a["nstate"]]
+            if not tiled:
+                ops.append(rec_pass(K.density_pressure, density_inputs))
+                ops.append(rec_pass(K.forces, forces_inputs, rows=(self._threads,)))
+                continue
+            # the tiled passes take the finish and the keys between them (a launch a
+            # substep fewer): the density pass sums the tool force of the substep before
+            # and clears its scratch, the forces pass integrates and runs the next keys
+            lanes = self._tile_lanes()
+            rows = nsc
+            ops.append(wp.launch(K.density_pressure_tiled, dim=(rows + T, lanes), inputs=[
+                lanes, *density_inputs, rows, 0 if k == 0 else 1, (rows + T) * lanes,
+                a["counts"], *(self._scratch(name, g - 1) for name in (
+                    "near_fast", "fast_bits", "sort_now", "stale", "nfast")),
+                a["tool_start"], a["tool_slots"], a["x_local"], a["tool_f"], *poses,
+                k / self.substeps, 1.0 / self.substeps, 1 if k == 1 else 0, a["force_out"],
+                a["torque_out"], a["bad"], a["tool_partial"], a["tool_arrived"]],
+                device=dev, block_dim=lanes, record_cmd=True).launch)
+            then_keys = 1 if k + 1 < self.substeps else 0
+            g_next = g + then_keys  # the last substep's forces run no keys (finish_substep)
+            ops.append(wp.launch(K.forces_tiled, dim=(T, lanes), inputs=[
+                lanes, *forces_inputs, then_keys, dt, semi, a["bad"], a["x_local"], *poses,
+                (k + 2) / self.substeps, 1.0 / dt, a["x_built"], self._fast(g_next),
+                *(self._scratch(name, g_next) for name in _SCRATCH_ARRAYS), a["xm"]],
+                device=dev, block_dim=lanes, record_cmd=True).launch)
         last = parity + self.substeps - 1
         ops.append(rec(K.finish_substep, (finish_threads, mark_lanes), [
             *finish_inputs(last, 1.0, 1 if self.substeps == 1 else 0), mark_lanes,
@@ -1114,6 +1145,13 @@ class BatchedSolver:
         """Substep scratch array `name` of the set a substep (by its count) uses."""
         return self._arrays[name + ODD_SET if substep % 2 == 1 else name]
 
+    def _fast(self, substep: int) -> wp.array:
+        """The fast flags substep (by its count) reads: two arrays by parity on the tiled
+        launch path (forces_tiled sets the next substep's), else one."""
+        if substep % 2 == 1 and self._tiled() and not self.scene_blocks:
+            return self._arrays["fast_odd"]
+        return self._arrays["fast"]
+
     def _scratch_next(self, name: str) -> wp.array:
         """Scratch array `name` of the set the next substep reads (scene blocks: the even)."""
         return self._scratch(name, 0 if self.scene_blocks else self._substeps_done)
@@ -1212,7 +1250,8 @@ class BatchedSolver:
         """Diagnostics: host copies of internal per-slot arrays (rho, pressure, accel, ...)."""
         sc = self._get(scene_id)
         o, c = sc.offset, sc.capacity
-        return {n: self._arrays[n][o : o + c].numpy().copy() for n in names}
+        arrays = dict(self._arrays, fast=self._fast(self._substeps_done - 1))  # as now
+        return {n: arrays[n][o : o + c].numpy().copy() for n in names}
 
     # ------------------------------------------------------------- stability
     def stability(self, scene_id: int) -> StabilityReport:

@@ -276,6 +276,7 @@ def slot_keys(
     nnbr: wp.array[wp.int32],
     stale: wp.array[wp.int32],
     fast: wp.array[wp.int32],
+    fast_out: wp.array[wp.int32],
     nfast: wp.array[wp.int32],
     near_fast: wp.array[wp.int32],
     fast_bits: wp.array[wp.uint32],
@@ -293,10 +294,12 @@ def slot_keys(
     # particle there may have it within r_search without having it in its list); a scene whose list
     # overflowed is flagged stale. A scene that will rebuild (stale, or too many fast) asks for the
     # grid sort (sort_now). Integer atomics and idempotent stores give the same result in any thread
-    # order: deterministic.
+    # order: deterministic. fast: the flags as the substep before left them; fast_out: this
+    # substep's (the same array, or the other of two when the forces pass runs the keys of
+    # the next substep while other blocks still read the flags: forces_tiled's then_keys).
     ki = kind[i]
     if ki == KIND_EMPTY:
-        fast[i] = 0
+        fast_out[i] = 0
         return
     s = scene[i]
     p = params[s]
@@ -309,8 +312,9 @@ def slot_keys(
         x[i] = xn
     if records_xm == 1:  # the one-thread density pass's (x, m) record (position_mass)
         xm[i] = wp.vec4(xi[0], xi[1], xi[2], mass[i])
-    if moves_fast(p, i, xi, x_built, fast) == 1:
-        fast[i] = 1
+    fast_now = moves_fast(p, i, xi, x_built, fast)
+    fast_out[i] = fast_now
+    if fast_now == 1:
         if p.epoch_grid == 1:
             local = i - p.slot_offset
             wp.atomic_or(fast_bits, p.bit_offset + local // 32,
@@ -345,6 +349,7 @@ def grid_keys(
     nnbr: wp.array[wp.int32],
     x_built: wp.array[wp.vec3],
     fast: wp.array[wp.int32],
+    fast_out: wp.array[wp.int32],
     stale: wp.array[wp.int32],
     nfast: wp.array[wp.int32],
     near_fast: wp.array[wp.int32],
@@ -361,7 +366,8 @@ def grid_keys(
     if lane == 0:
         slot_keys(i, x, v, x_local, x_built, kind, scene, params, pose_from_p, pose_from_q,
                   pose_to_p, pose_to_q, alpha, inv_dt, max_neighbours, nnbr, stale, fast,
-                  nfast, near_fast, fast_bits, sort_now, mark_lanes, mass, xm, records_xm)
+                  fast_out, nfast, near_fast, fast_bits, sort_now, mark_lanes, mass, xm,
+                  records_xm)
     if mark_lanes > 1:
         mark_if_fast(i, lane, mark_lanes, x[i], x_local, x_built, kind, scene, params,
                      pose_from_p, pose_from_q, pose_to_p, pose_to_q, alpha, fast, near_fast)
@@ -1102,13 +1108,20 @@ def store_forces(
     if touching != 0:
         fl = fl | FLAG_TOUCHING_WALL
     flags[i] = fl
-    # eqns 4, 5, 11 are force densities: a = F / rho, particle force = m a.
-    a = f / rho[i]
+    a = particle_accel(ki, p, f, rho[i])
+    accel[i] = a
     if ki == KIND_TOOL:
         tool_force[i] = mass[i] * a
-        accel[i] = a
-    else:
-        accel[i] = a + p.gravity
+
+
+@wp.func
+def particle_accel(ki: int, p: SceneParams, f: wp.vec3, rho_i: float) -> wp.vec3:
+    # eqns 4, 5, 11 are force densities: a = F / rho, particle force = m a; gravity moves
+    # the material (a TOOL particle's is its share of the tool force)
+    a = f / rho_i
+    if ki == KIND_TOOL:
+        return a
+    return a + p.gravity
 
 
 @wp.func
@@ -1369,6 +1382,37 @@ def density_pressure_tiled(
     viscosity: wp.array[float],
     k_adhesion: wp.array[float],
     nstate: wp.array[NeighbourState],
+    # the end of the substep before, whose forces pass ran its particles' integration and
+    # this substep's keys (forces_tiled's then_keys): a row of blocks a scene before the
+    # slots sums its tool force (finish_prev 1; the step's first substep has none to
+    # finish), and all threads clear the scratch set it used, which the forces pass below
+    # fills for the next substep, and the cell counts the sort took (finish_then_keys'
+    # part, without its integration and keys)
+    finish_rows: int,
+    finish_prev: int,
+    n_threads: int,
+    counts: wp.array[wp.int32],
+    near_fast_done: wp.array[wp.int32],
+    fast_bits_done: wp.array[wp.uint32],
+    sort_now_done: wp.array[wp.int32],
+    stale_done: wp.array[wp.int32],
+    nfast_done: wp.array[wp.int32],
+    tool_start: wp.array[wp.int32],
+    tool_slots: wp.array[wp.int32],
+    x_local: wp.array[wp.vec3],
+    tool_force: wp.array[wp.vec3],
+    pose_from_p: wp.array[wp.vec3],
+    pose_from_q: wp.array[wp.quat],
+    pose_to_p: wp.array[wp.vec3],
+    pose_to_q: wp.array[wp.quat],
+    alpha_done: float,
+    weight: float,
+    first_substep: int,
+    force_out: wp.array[wp.vec3],
+    torque_out: wp.array[wp.vec3],
+    bad: wp.array[wp.int32],
+    tool_partial: wp.array[wp.vec3],
+    tool_arrived: wp.array[wp.int32],
 ):
     # density_pressure with a block of lanes per particle: lanes share the list entries, or
     # the rows of a grid walk; tile_sum (a fixed shuffle tree, no atomics) reduces. An epoch
@@ -1376,7 +1420,16 @@ def density_pressure_tiled(
     # inclusive scan over the lanes gives where its row starts, a second pass writes them.
     # Every branch depends on the particle only, so all lanes of a block take it together.
     t, lane = wp.tid()
-    i = t  # slot order: consecutive blocks read consecutive slots' own arrays
+    clear_substep_scratch(t * lanes + lane, n_threads, counts, near_fast_done,
+                          fast_bits_done, sort_now_done)
+    if t < finish_rows:
+        if finish_prev == 1 and lane < tool_sum_lanes(lanes):
+            finish_scene(t, lane, tool_sum_lanes(lanes), tool_start, tool_slots, x_local,
+                         tool_force, pose_from_p, pose_from_q, pose_to_p, pose_to_q,
+                         alpha_done, weight, first_substep, 0, force_out, torque_out, bad,
+                         tool_partial, tool_arrived, stale_done, nfast_done, 1)
+        return
+    i = t - finish_rows  # slot order: consecutive blocks read consecutive slots' own arrays
     # the slot's own loads together, before any branch, so they are in flight at once
     ki = kind[i]
     s = scene[i]
@@ -1469,7 +1522,9 @@ def density_pressure_tiled(
                       pressure, x, v, kind, viscosity, k_adhesion, nstate)
 
 
-@wp.kernel
+# capped: the then_keys tail took ptxas to 135 registers a thread (15 one-warp blocks an SM
+# against 16); at 128 it spills nothing (cubin_resources.py)
+@wp.kernel(cuda_max_registers=128)
 def forces_tiled(
     lanes: int,
     x: wp.array[wp.vec3],
@@ -1504,6 +1559,27 @@ def forces_tiled(
     tool_force: wp.array[wp.vec3],
     flags: wp.array[wp.int32],
     nstate: wp.array[NeighbourState],
+    # then_keys 1: this block then integrates its particle and runs its keys of the next
+    # substep (finish_then_keys' work, a launch a substep fewer), with what follows
+    then_keys: int,
+    dt: float,
+    semi_implicit: int,
+    bad: wp.array[wp.int32],
+    x_local: wp.array[wp.vec3],
+    pose_from_p: wp.array[wp.vec3],
+    pose_from_q: wp.array[wp.quat],
+    pose_to_p: wp.array[wp.vec3],
+    pose_to_q: wp.array[wp.quat],
+    alpha_next: float,
+    inv_dt: float,
+    x_built: wp.array[wp.vec3],
+    fast_next: wp.array[wp.int32],
+    stale_next: wp.array[wp.int32],
+    nfast_next: wp.array[wp.int32],
+    near_fast_next: wp.array[wp.int32],
+    fast_bits_next: wp.array[wp.uint32],
+    sort_now_next: wp.array[wp.int32],
+    xm: wp.array[wp.vec4],
 ):
     # forces with a block of lanes per particle: lanes take list entries in rounds, or the
     # rows of a grid walk; a round's active bonds are placed in visit order by an inclusive
@@ -1523,6 +1599,11 @@ def forces_tiled(
     listed = list_bonds[i]
     e_next = nbr[i * max_neighbours + wp.min(lane, max_neighbours - 1)]
     if ki != KIND_FILLING and ki != KIND_TOOL:
+        if then_keys == 1:  # a wall's or an empty slot's keys of the next substep
+            next_keys(i, lane, lanes, x[i], x, v, x_local, x_built, kind, scene, params,
+                      pose_from_p, pose_from_q, pose_to_p, pose_to_q, alpha_next, inv_dt,
+                      max_neighbours, nnbr, fast, fast_next, stale_next, nfast_next,
+                      near_fast_next, fast_bits_next, sort_now_next, mass, xm)
         return
     p = params[s]
     rebuilding = scene_rebuilds(p, s, stale, nfast)
@@ -1605,7 +1686,7 @@ def forces_tiled(
                             bonded = 1
                     elif j != i and (skip == 0 or fast[j] == 0):
                         kj = kind[j]
-                        d = xi - x[j]
+                        d = xi - nstate[j].x  # x[j] itself may be moving (then_keys)
                         r2 = wp.dot(d, d)
                         if pair_interacts(ki, kj, r2, p) == 1:
                             bonded = pair_bonded(i, j, ki, kj, wp.sqrt(r2), local_i, p,
@@ -1665,6 +1746,66 @@ def forces_tiled(
             nb = max_bonds
         store_forces(i, ki, s, p, f_total, touch_total, nb, dropped, mass, rho, nbonds_next,
                      overflow, s, accel, tool_force, flags)
+    if then_keys == 1:
+        # every lane integrates from the same inputs as lane 0 stores (a FILLING particle's
+        # position is what its cell marks need); only this block reads or writes slot i's
+        # x, v and fast flags here: the others read their neighbours' state from nstate
+        # and the flags of this substep (fast, not fast_next)
+        x_now = xi
+        if ki == KIND_FILLING:
+            vn = wp.vec3(0.0)
+            pe = params[s]  # loaded again: p's fields kept live to here cost 10-25 registers
+            x_now, vn = integrated_motion(pe, xi, vi, particle_accel(ki, pe, f_total, rho[i]),
+                                          dt, semi_implicit)
+            if lane == 0:
+                store_motion(i, s, x_now, vn, x, v, bad)
+        next_keys(i, lane, lanes, x_now, x, v, x_local, x_built, kind, scene, params,
+                  pose_from_p, pose_from_q, pose_to_p, pose_to_q, alpha_next, inv_dt,
+                  max_neighbours, nnbr, fast, fast_next, stale_next, nfast_next,
+                  near_fast_next, fast_bits_next, sort_now_next, mass, xm)
+
+
+@wp.func
+def next_keys(
+    i: int,
+    lane: int,
+    lanes: int,
+    x_now: wp.vec3,
+    x: wp.array[wp.vec3],
+    v: wp.array[wp.vec3],
+    x_local: wp.array[wp.vec3],
+    x_built: wp.array[wp.vec3],
+    kind: wp.array[wp.int32],
+    scene: wp.array[wp.int32],
+    params: wp.array[SceneParams],
+    pose_from_p: wp.array[wp.vec3],
+    pose_from_q: wp.array[wp.quat],
+    pose_to_p: wp.array[wp.vec3],
+    pose_to_q: wp.array[wp.quat],
+    alpha: float,
+    inv_dt: float,
+    max_neighbours: int,
+    nnbr: wp.array[wp.int32],
+    fast: wp.array[wp.int32],
+    fast_out: wp.array[wp.int32],
+    stale: wp.array[wp.int32],
+    nfast: wp.array[wp.int32],
+    near_fast: wp.array[wp.int32],
+    fast_bits: wp.array[wp.uint32],
+    sort_now: wp.array[wp.int32],
+    mass: wp.array[float],
+    xm: wp.array[wp.vec4],
+):
+    # grid_keys of slot i for the next substep by a block's lanes (forces_tiled's
+    # then_keys): lane 0 the slot's keys, all lanes its cell marks if it is fast. x_now:
+    # its position after this substep (lane 0 has stored it).
+    if lane == 0:
+        slot_keys(i, x, v, x_local, x_built, kind, scene, params, pose_from_p, pose_from_q,
+                  pose_to_p, pose_to_q, alpha, inv_dt, max_neighbours, nnbr, stale, fast,
+                  fast_out, nfast, near_fast, fast_bits, sort_now, lanes, mass, xm, 0)
+    if lanes > 1:
+        mark_if_fast(i, lane, lanes, x_now, x_local, x_built, kind, scene, params,
+                     pose_from_p, pose_from_q, pose_to_p, pose_to_q, alpha, fast, near_fast)
 
 
 
@@ -1760,10 +1901,11 @@ def tool_group_sum(
     tool_force: wp.array[wp.vec3],
     pose: wp.transform,
     origin: wp.vec3,
+    loads: int,
 ):
     # (force, torque) of scene s's tool particles group, group + groups, ... in order,
-    # eight at a time in straight-line code (a constant range is unrolled), so that their
-    # loads are in flight together. A tool particle's position is its placement at this
+    # `loads` at a time in straight-line code (8: the range unrolls once inlined), so that
+    # their loads are in flight together (1: a thread with few registers to spare). A tool particle's position is its placement at this
     # pose (tool_place's arithmetic, so x[i]'s bits): the keys of the next substep may be
     # moving x[i] in the same launch (finish_then_keys).
     fs = wp.vec3(0.0)
@@ -1771,14 +1913,14 @@ def tool_group_sum(
     end = tool_start[s + 1]
     t = tool_start[s] + group
     while t < end:
-        for k in range(8):
+        for k in range(loads):
             c = t + k * groups
             if c < end:
                 i = tool_slots[c]
                 fi = tool_force[i]
                 fs += fi
                 ts += wp.cross(wp.transform_point(pose, x_local[i]) - origin, fi)
-        t += 8 * groups
+        t += loads * groups
     return fs, ts
 
 
@@ -1810,6 +1952,7 @@ def reduce_tool(
     bad: wp.array[wp.int32],
     tool_partial: wp.array[wp.vec3],
     tool_arrived: wp.array[wp.int32],
+    loads: int,
 ) -> int:
     # Scene s's tool force and torque in TOOL_LANES_MAX partial sums (partial g: the tool
     # particles g, g + TOOL_LANES_MAX, ...), shared by `lanes` threads (<= TOOL_LANES_MAX).
@@ -1824,7 +1967,7 @@ def reduce_tool(
     at = 2 * s * TOOL_LANES_MAX
     for g in range(lane, TOOL_LANES_MAX, lanes):
         fg, tg = tool_group_sum(s, g, TOOL_LANES_MAX, tool_start, tool_slots, x_local,
-                                tool_force, pose, origin)
+                                tool_force, pose, origin, loads)
         fg = fg * weight
         tg = tg * weight
         if first_substep == 0:  # this thread's own writes of the substeps before
@@ -1877,6 +2020,7 @@ def finish_scene(
     tool_arrived: wp.array[wp.int32],
     stale: wp.array[wp.int32],
     nfast: wp.array[wp.int32],
+    loads: int,
 ):
     # A scene's end of substep, by `lanes` of its threads: its tool force, and its stale
     # flag and fast count cleared (any rebuild they asked for happened in this substep's
@@ -1884,7 +2028,7 @@ def finish_scene(
     if reduce_tool(s, lane, lanes, tool_start, tool_slots, x_local, tool_force, pose_from_p,
                    pose_from_q, pose_to_p, pose_to_q, alpha, weight, first_substep,
                    last_substep, force_out, torque_out, bad, tool_partial,
-                   tool_arrived) == 1:
+                   tool_arrived, loads) == 1:
         stale[s] = 0
         nfast[s] = 0
 
@@ -1955,7 +2099,7 @@ def finish_substep(
         finish_scene(i - n_slots, lane, tool_sum_lanes(lanes), tool_start, tool_slots,
                      x_local, tool_force, pose_from_p, pose_from_q, pose_to_p, pose_to_q,
                      alpha, weight, first_substep, 1, force_out, torque_out, bad, tool_partial,
-                     tool_arrived, stale, nfast)
+                     tool_arrived, stale, nfast, 8)
 
 
 @wp.kernel
@@ -1998,6 +2142,7 @@ def finish_then_keys(
     nnbr: wp.array[wp.int32],
     x_built: wp.array[wp.vec3],
     fast: wp.array[wp.int32],
+    fast_out: wp.array[wp.int32],
     stale: wp.array[wp.int32],
     nfast: wp.array[wp.int32],
     near_fast: wp.array[wp.int32],
@@ -2026,7 +2171,8 @@ def finish_then_keys(
             finish_scene(i - n_slots, lane, tool_sum_lanes(mark_lanes), tool_start,
                          tool_slots, x_local, tool_force, pose_from_p, pose_from_q,
                          pose_to_p, pose_to_q, alpha_done, weight, first_substep, 0, force_out,
-                         torque_out, bad, tool_partial, tool_arrived, stale_done, nfast_done)
+                         torque_out, bad, tool_partial, tool_arrived, stale_done, nfast_done,
+                         8)
         return
     ki = kind[i]
     xi = wp.vec3(0.0)  # a TOOL particle's is placed from the pose by each lane
@@ -2042,7 +2188,8 @@ def finish_then_keys(
     if lane == 0:
         slot_keys(i, x, v, x_local, x_built, kind, scene, params, pose_from_p, pose_from_q,
                   pose_to_p, pose_to_q, alpha, inv_dt, max_neighbours, nnbr, stale, fast,
-                  nfast, near_fast, fast_bits, sort_now, mark_lanes, mass, xm, records_xm)
+                  fast_out, nfast, near_fast, fast_bits, sort_now, mark_lanes, mass, xm,
+                  records_xm)
     if mark_lanes > 1:
         mark_if_fast(i, lane, mark_lanes, xi, x_local, x_built, kind, scene, params,
                      pose_from_p, pose_from_q, pose_to_p, pose_to_q, alpha, fast, near_fast)

@@ -405,7 +405,8 @@ def scene_substep(
         for i in range(lo + lane, hi, atomic_lanes):
             K.slot_keys(i, x, v, x_local, x_built, kind, scene, params, pose_from_p,
                         pose_from_q, pose_to_p, pose_to_q, alpha, inv_dt, max_neighbours, nnbr,
-                        stale, fast, nfast, near_fast, fast_bits, sort_now, 1, mass, xm, 1)
+                        stale, fast, fast, nfast, near_fast, fast_bits, sort_now, 1, mass, xm,
+                        1)
     phase = scene_barrier(arrived, sense, stalled, s, blocks, phase, barrier_cfg)
     # a rebuilding scene bins its current positions; after a relayout the epoch ones
     if K.scene_rebuilds(p, s, stale, nfast) == 1 or unsorted[s] == 1:
@@ -472,7 +473,7 @@ def scene_substep(
         K.finish_scene(s, lane, tool_lanes, tool_start, tool_slots, x_local, tool_f,
                        pose_from_p, pose_from_q, pose_to_p, pose_to_q, alpha, weight,
                        first_substep, last_substep, force_out, torque_out, bad, tool_partial,
-                       tool_arrived, stale, nfast)
+                       tool_arrived, stale, nfast, 8)
     return scene_barrier(arrived, sense, stalled, s, blocks, phase, barrier_cfg)
 
 

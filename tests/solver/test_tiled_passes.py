@@ -180,6 +180,34 @@ def test_tiled_passes_match_serial_under_strong_compression(device: str) -> None
             assert np.array_equal(la, lb)
 
 
+def test_forces_pass_running_the_next_keys_matches_serial(device: str) -> None:
+    # The tiled passes take finish_then_keys' work: the forces pass integrates its
+    # particle and runs its keys of the next substep while other blocks still read this
+    # substep's fast flags, so the next flags go to the other of two arrays; the density
+    # pass sums the tool force of the substep before. Four substeps a step, the tool
+    # stirring: particles turn fast between substeps. On the CPU's one-lane tiles the
+    # blocks run one after another, so a flag set in place would be read by every later
+    # block a substep early (a neighbour dropped from a list, found in no fast bits).
+    if device != "cpu":
+        pytest.skip("the bit-for-bit comparison needs one-lane tiles (CPU)")
+    spec, geo = paper_scene()
+    runs = []
+    for tiled in (False, True):
+        solver = BatchedSolver(dt=4e-5, substeps=4, device=device, tiled=tiled)
+        sid = solver.add_scene(spec)
+        states = []
+        for k in range(40):
+            solver.set_tool_pose(sid, paper_tool_path(geo, k, period=60), (0.0, 0.0, 0.0, 1.0))
+            solver.step()
+            states.append((solver.read()[sid], solver.read_arrays(sid, "fast")["fast"]))
+        runs.append(states)
+    assert runs[0][-1][1].any()  # fast particles at the end, as along the way
+    for k, ((a, fast_a), (b, fast_b)) in enumerate(zip(*runs, strict=True)):
+        for name in ("positions", "velocities", "bonded", "tool_force", "tool_torque"):
+            assert np.array_equal(getattr(a, name), getattr(b, name)), (name, k)
+        assert np.array_equal(fast_a, fast_b), k
+
+
 def test_tile_lanes_beyond_a_word_are_refused(device: str) -> None:
     # lane_place counts a round's bonds with a bit a lane of a 32-bit word
     for lanes in (0, 33, 64):

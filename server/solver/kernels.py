@@ -1905,9 +1905,10 @@ def tool_group_sum(
 ):
     # (force, torque) of scene s's tool particles group, group + groups, ... in order,
     # `loads` at a time in straight-line code (8: the range unrolls once inlined), so that
-    # their loads are in flight together (1: a thread with few registers to spare). A tool particle's position is its placement at this
-    # pose (tool_place's arithmetic, so x[i]'s bits): the keys of the next substep may be
-    # moving x[i] in the same launch (finish_then_keys).
+    # their loads are in flight together (1: the density pass's scene rows, whose kernel
+    # has few registers to spare: 109 a thread with 8 against 80). A tool particle's
+    # position is its placement at this pose (tool_place's arithmetic, so x[i]'s bits):
+    # the keys of the next substep may be moving x[i] in the same launch.
     fs = wp.vec3(0.0)
     ts = wp.vec3(0.0)
     end = tool_start[s + 1]

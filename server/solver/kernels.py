@@ -1091,11 +1091,13 @@ def record_bond(
 
 @wp.func
 def store_forces(
-    i: int, ki: int, s: int, p: SceneParams, f: wp.vec3, touching: int, nb: int, dropped: int,
-    mass: wp.array[float], rho: wp.array[float], nbonds_next: wp.array[wp.int32],
+    i: int, ki: int, s: int, p: SceneParams, a: wp.vec3, touching: int, nb: int, dropped: int,
+    mass: wp.array[float], nbonds_next: wp.array[wp.int32],
     overflow: wp.array[wp.int32], overflow_row: int, accel: wp.array[wp.vec3],
     tool_force: wp.array[wp.vec3], flags: wp.array[wp.int32],
 ):
+    # a: particle_accel's, which the tiled pass's then_keys integrates with (the same
+    # value, not a second evaluation that the compiler may contract otherwise)
     nbonds_next[i] = nb
     if dropped > 0:
         nbonds_next[i] = nb | BOND_PARTIAL
@@ -1108,7 +1110,6 @@ def store_forces(
     if touching != 0:
         fl = fl | FLAG_TOUCHING_WALL
     flags[i] = fl
-    a = particle_accel(ki, p, f, rho[i])
     accel[i] = a
     if ki == KIND_TOOL:
         tool_force[i] = mass[i] * a
@@ -1264,8 +1265,8 @@ def particle_forces(
                 f += df
                 touching = touching | touch
                 nb, dropped = record_bond(j, on, p, base, max_bonds, nb, dropped, bonds_next)
-    store_forces(i, ki, s, p, f, touching, nb, dropped, mass, rho, nbonds_next, overflow,
-                 overflow_row, accel, tool_force, flags)
+    store_forces(i, ki, s, p, particle_accel(ki, p, f, rho[i]), touching, nb, dropped, mass,
+                 nbonds_next, overflow, overflow_row, accel, tool_force, flags)
 
 
 @wp.kernel
@@ -1599,11 +1600,16 @@ def forces_tiled(
     listed = list_bonds[i]
     e_next = nbr[i * max_neighbours + wp.min(lane, max_neighbours - 1)]
     if ki != KIND_FILLING and ki != KIND_TOOL:
-        if then_keys == 1:  # a wall's or an empty slot's keys of the next substep
-            next_keys(i, lane, lanes, x[i], x, v, x_local, x_built, kind, scene, params,
-                      pose_from_p, pose_from_q, pose_to_p, pose_to_q, alpha_next, inv_dt,
-                      max_neighbours, nnbr, fast, fast_next, stale_next, nfast_next,
-                      near_fast_next, fast_bits_next, sort_now_next, mass, xm)
+        if then_keys == 1 and lane == 0:
+            # a wall's or an empty slot's keys of the next substep (slot_keys' outcome for
+            # them without its loads: 11 200 wall blocks of batch8 running all of it cost
+            # its forces pass 43 -> 61 us, H200): not fast (walls never move, and a new
+            # wall's scene rebuilds, which clears the flag, before any forces pass), and a
+            # wall's overflowed list makes its scene rebuild
+            fast_next[i] = 0
+            if ki == KIND_WALL and count > max_neighbours:
+                stale_next[s] = 1
+                sort_now_next[0] = 1
         return
     p = params[s]
     rebuilding = scene_rebuilds(p, s, stale, nfast)
@@ -1739,12 +1745,13 @@ def forces_tiled(
             nb += wp.tile_sum(wp.tile(mine))[0]
     f_total = wp.tile_sum(wp.tile(f, preserve_type=True))[0]
     touch_total = wp.tile_sum(wp.tile(touching))[0]
+    a_i = particle_accel(ki, p, f_total, rho[i])  # every lane: then_keys integrates it
     if lane == 0:
         dropped = int(0)
         if nb > max_bonds:
             dropped = nb - max_bonds
             nb = max_bonds
-        store_forces(i, ki, s, p, f_total, touch_total, nb, dropped, mass, rho, nbonds_next,
+        store_forces(i, ki, s, p, a_i, touch_total, nb, dropped, mass, nbonds_next,
                      overflow, s, accel, tool_force, flags)
     if then_keys == 1:
         # every lane integrates from the same inputs as lane 0 stores (a FILLING particle's
@@ -1755,8 +1762,7 @@ def forces_tiled(
         if ki == KIND_FILLING:
             vn = wp.vec3(0.0)
             pe = params[s]  # loaded again: p's fields kept live to here cost 10-25 registers
-            x_now, vn = integrated_motion(pe, xi, vi, particle_accel(ki, pe, f_total, rho[i]),
-                                          dt, semi_implicit)
+            x_now, vn = integrated_motion(pe, xi, vi, a_i, dt, semi_implicit)
             if lane == 0:
                 store_motion(i, s, x_now, vn, x, v, bad)
         next_keys(i, lane, lanes, x_now, x, v, x_local, x_built, kind, scene, params,

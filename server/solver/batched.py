@@ -453,10 +453,7 @@ class BatchedSolver:
         # a scene's tool sum split over threads: their partial sums, and who has arrived
         a["tool_partial"] = wp.zeros(2 * K.TOOL_LANES_MAX * nsc, dtype=wp.vec3, device=dev)
         a["tool_arrived"] = wp.zeros(nsc, dtype=wp.int32, device=dev)
-        a["pose_from_p"] = wp.zeros(nsc, dtype=wp.vec3, device=dev)
-        a["pose_from_q"] = wp.zeros(nsc, dtype=wp.quat, device=dev)
-        a["pose_to_p"] = wp.zeros(nsc, dtype=wp.vec3, device=dev)
-        a["pose_to_q"] = wp.zeros(nsc, dtype=wp.quat, device=dev)
+        self._alloc_poses(nsc)
         rows = self._total + nsc
         a["rows"] = wp.zeros(rows, dtype=K.PackedRow, device=dev)
         self._rows_host = wp.zeros(
@@ -475,19 +472,49 @@ class BatchedSolver:
         self._poses_dirty = True
         self._upload_poses()
 
+    def _alloc_poses(self, nsc: int) -> None:
+        """The kernels' four pose arrays (from and to, position and rotation, a scene
+        each) as views of one buffer, so that a step uploads them in one copy. On CUDA
+        from one of two pinned host buffers in turn, each reused only once the copy that
+        read it has run: the copy is queued behind the steps before it and the host goes
+        on (four copies from pageable memory were ~0.1-0.2 ms of Python and driver time
+        a step, about a paper step's GPU time on a slow host)."""
+        dev = self.device
+        for event in getattr(self, "_pose_events", ()):  # the old buffers' last copies
+            wp.synchronize_event(event)
+        a = self._arrays
+        a["poses"] = buf = wp.zeros(14 * nsc, dtype=wp.float32, device=dev)
+        parts = (("pose_from_p", wp.vec3, 0), ("pose_from_q", wp.quat, 3 * nsc),
+                 ("pose_to_p", wp.vec3, 7 * nsc), ("pose_to_q", wp.quat, 10 * nsc))
+        for name, dtype, at in parts:
+            a[name] = wp.array(ptr=buf.ptr + 4 * at, dtype=dtype, shape=nsc, device=dev,
+                               copy=False)
+        hosts = [wp.zeros(14 * nsc, dtype=wp.float32, device="cpu", pinned=True)
+                 for _ in range(2)] if dev.is_cuda else [buf]
+        self._pose_hosts = [(h, h.numpy()) for h in hosts]
+        self._pose_events = [wp.Event(dev) for _ in hosts] if dev.is_cuda else []
+        self._pose_turn = 0
+
     def _upload_poses(self) -> None:
         if not self._poses_dirty:
             return
         order = list(self._scenes.values())
         if order:
+            n = len(order)
+            turn = self._pose_turn
+            self._pose_turn = (turn + 1) % len(self._pose_hosts)
+            host, view = self._pose_hosts[turn]
+            if self._pose_events:
+                wp.synchronize_event(self._pose_events[turn])  # its last copy has run
             pf = np.stack([sc.pose_from for sc in order])
             pt = np.stack([sc.pose_to for sc in order])
-            a = self._arrays
-            # pageable host sources: the copy has consumed them when wp.copy returns
-            a["pose_from_p"].assign(np.ascontiguousarray(pf[:, :3]))
-            a["pose_from_q"].assign(np.ascontiguousarray(pf[:, 3:]))
-            a["pose_to_p"].assign(np.ascontiguousarray(pt[:, :3]))
-            a["pose_to_q"].assign(np.ascontiguousarray(pt[:, 3:]))
+            view[: 3 * n] = pf[:, :3].ravel()
+            view[3 * n : 7 * n] = pf[:, 3:].ravel()
+            view[7 * n : 10 * n] = pt[:, :3].ravel()
+            view[10 * n : 14 * n] = pt[:, 3:].ravel()
+            if self._pose_events:  # CPU: the view is the kernels' buffer itself
+                wp.copy(self._arrays["poses"], host, count=14 * n)
+                self.device.stream.record_event(self._pose_events[turn])
         self._poses_dirty = False
 
     # ------------------------------------------------------------- scene API

@@ -1821,17 +1821,39 @@ def finite3(a: wp.vec3):
     return not (wp.isnan(s) or wp.isinf(s))
 
 
+@wp.func_native("""
+#if defined(__CUDA_ARCH__)
+return __fmaf_rn(a, b, c);
+#else
+return fmaf(a, b, c);
+#endif
+""")
+def fma_rn(a: float, b: float, c: float) -> float:
+    """a * b + c rounded once. A plain multiply and add reach ptxas as mul.ftz/add.ftz
+    without a rounding mode (fast_math), which it may fuse in one kernel and not in
+    another: the integration runs in forces_tiled and in finish_substep, whose results
+    must agree to the bit (a step of S substeps against S steps of one)."""
+    ...
+
+
+@wp.func
+def step_vec3(x: wp.vec3, rate: wp.vec3, dt: float) -> wp.vec3:
+    # x + rate * dt, each component rounded once (fma_rn)
+    return wp.vec3(fma_rn(rate[0], dt, x[0]), fma_rn(rate[1], dt, x[1]),
+                   fma_rn(rate[2], dt, x[2]))
+
+
 @wp.func
 def integrated_motion(p: SceneParams, xi: wp.vec3, vi: wp.vec3, a: wp.vec3, dt: float,
                       semi_implicit: int):
     # One FILLING particle's position and velocity after dt (containment included); pure,
     # so the finish-and-keys kernel's lanes can each take it from the same inputs
     if semi_implicit == 1:
-        vi = vi + a * dt
-        xi = xi + vi * dt
+        vi = step_vec3(vi, a, dt)
+        xi = step_vec3(xi, vi, dt)
     else:  # the paper's explicit Euler
-        xi = xi + vi * dt
-        vi = vi + a * dt
+        xi = step_vec3(xi, vi, dt)
+        vi = step_vec3(vi, a, dt)
     if p.contain == 1:
         for k in range(3):
             if xi[k] < p.lo[k]:

@@ -811,7 +811,9 @@ class BatchedSolver:
 
         A substep is keys, the grid sort (only when a scene rebuilds), density and forces;
         each substep after the first starts with the launch that also finishes the one
-        before (finish_then_keys), and the step ends with finish_substep.
+        before (finish_then_keys), and the step ends with finish_substep. The tiled passes
+        take finish_then_keys' work themselves: the forces pass integrates and runs the
+        next substep's keys, the next density pass sums the tool force and clears.
 
         Each op is a callable; kernels are Warp `Launch` records, so a CPU step pays no
         per-launch argument packing (~70 us a launch on the 2-core box, more than the small

@@ -363,14 +363,10 @@ def grid_keys(
     # dim (slots, mark_lanes): lane 0 runs the slot's keys; with more lanes, all of them
     # then mark a fast particle's cells together (lane 0 skips that part)
     i, lane = wp.tid()
-    if lane == 0:
-        slot_keys(i, x, v, x_local, x_built, kind, scene, params, pose_from_p, pose_from_q,
-                  pose_to_p, pose_to_q, alpha, inv_dt, max_neighbours, nnbr, stale, fast,
-                  fast_out, nfast, near_fast, fast_bits, sort_now, mark_lanes, mass, xm,
-                  records_xm)
-    if mark_lanes > 1:
-        mark_if_fast(i, lane, mark_lanes, x[i], x_local, x_built, kind, scene, params,
-                     pose_from_p, pose_from_q, pose_to_p, pose_to_q, alpha, fast, near_fast)
+    next_keys(i, lane, mark_lanes, x[i], x, v, x_local, x_built, kind, scene, params,
+              pose_from_p, pose_from_q, pose_to_p, pose_to_q, alpha, inv_dt, max_neighbours,
+              nnbr, fast, fast_out, stale, nfast, near_fast, fast_bits, sort_now, mass, xm,
+              records_xm)
 
 
 @wp.func
@@ -1768,7 +1764,7 @@ def forces_tiled(
         next_keys(i, lane, lanes, x_now, x, v, x_local, x_built, kind, scene, params,
                   pose_from_p, pose_from_q, pose_to_p, pose_to_q, alpha_next, inv_dt,
                   max_neighbours, nnbr, fast, fast_next, stale_next, nfast_next,
-                  near_fast_next, fast_bits_next, sort_now_next, mass, xm)
+                  near_fast_next, fast_bits_next, sort_now_next, mass, xm, 0)
 
 
 @wp.func
@@ -1801,14 +1797,17 @@ def next_keys(
     sort_now: wp.array[wp.int32],
     mass: wp.array[float],
     xm: wp.array[wp.vec4],
+    records_xm: int,
 ):
-    # grid_keys of slot i for the next substep by a block's lanes (forces_tiled's
-    # then_keys): lane 0 the slot's keys, all lanes its cell marks if it is fast. x_now:
-    # its position after this substep (lane 0 has stored it).
+    # Slot i's keys of a substep by `lanes` threads (grid_keys, finish_then_keys,
+    # forces_tiled's then_keys): lane 0 the slot's keys, every lane its share of the cell
+    # marks if it is fast. x_now: its position this substep (a FILLING particle's as
+    # integrated; a TOOL particle's is placed from the pose by each lane).
     if lane == 0:
         slot_keys(i, x, v, x_local, x_built, kind, scene, params, pose_from_p, pose_from_q,
                   pose_to_p, pose_to_q, alpha, inv_dt, max_neighbours, nnbr, stale, fast,
-                  fast_out, nfast, near_fast, fast_bits, sort_now, lanes, mass, xm, 0)
+                  fast_out, nfast, near_fast, fast_bits, sort_now, lanes, mass, xm,
+                  records_xm)
     if lanes > 1:
         mark_if_fast(i, lane, lanes, x_now, x_local, x_built, kind, scene, params,
                      pose_from_p, pose_from_q, pose_to_p, pose_to_q, alpha, fast, near_fast)
@@ -2214,14 +2213,10 @@ def finish_then_keys(
             store_motion(i, s, xi, vi, x, v, bad)
     elif ki == KIND_WALL:
         xi = x[i]
-    if lane == 0:
-        slot_keys(i, x, v, x_local, x_built, kind, scene, params, pose_from_p, pose_from_q,
-                  pose_to_p, pose_to_q, alpha, inv_dt, max_neighbours, nnbr, stale, fast,
-                  fast_out, nfast, near_fast, fast_bits, sort_now, mark_lanes, mass, xm,
-                  records_xm)
-    if mark_lanes > 1:
-        mark_if_fast(i, lane, mark_lanes, xi, x_local, x_built, kind, scene, params,
-                     pose_from_p, pose_from_q, pose_to_p, pose_to_q, alpha, fast, near_fast)
+    next_keys(i, lane, mark_lanes, xi, x, v, x_local, x_built, kind, scene, params,
+              pose_from_p, pose_from_q, pose_to_p, pose_to_q, alpha, inv_dt, max_neighbours,
+              nnbr, fast, fast_out, stale, nfast, near_fast, fast_bits, sort_now, mass, xm,
+              records_xm)
 
 
 @wp.kernel

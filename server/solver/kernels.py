@@ -286,7 +286,7 @@ def slot_keys(
     xm: wp.array[wp.vec4],
     records_xm: int,
 ):
-    # First of a substep, per slot (grid_keys, finish_then_keys, scene blocks): place TOOL particles
+    # First of a substep, per slot (next_keys, scene blocks): place TOOL particles
     # from the pose; flag the particle FAST once it has moved more than half the skin since its
     # scene's lists were built, and keep it fast until the next epoch (a skipped list entry's bond
     # bit is then never read again). A fast particle sets its bit in the scene's fast bits (how the
@@ -1846,7 +1846,8 @@ def step_vec3(x: wp.vec3, rate: wp.vec3, dt: float) -> wp.vec3:
 def integrated_motion(p: SceneParams, xi: wp.vec3, vi: wp.vec3, a: wp.vec3, dt: float,
                       semi_implicit: int):
     # One FILLING particle's position and velocity after dt (containment included); pure,
-    # so the finish-and-keys kernel's lanes can each take it from the same inputs
+    # so the lanes of finish_then_keys and of forces_tiled's then_keys can each take it
+    # from the same inputs
     if semi_implicit == 1:
         vi = step_vec3(vi, a, dt)
         xi = step_vec3(xi, vi, dt)
@@ -1931,19 +1932,20 @@ def tool_group_sum(
     loads: int,
 ):
     # (force, torque) of scene s's tool particles group, group + groups, ... in order,
-    # `loads` at a time in straight-line code (8: the range unrolls once inlined), so that
-    # their loads are in flight together (1: the density pass's scene rows, whose kernel
-    # has few registers to spare: 109 a thread with 8 against 80). A tool particle's
-    # position is its placement at this pose (tool_place's arithmetic, so x[i]'s bits):
-    # the keys of the next substep may be moving x[i] in the same launch.
+    # `loads` (1-8) at a time in straight-line code (the constant range unrolls; callers
+    # pass a literal, which folds k < loads), so that their loads are in flight together:
+    # 8 in the finish kernels (80 registers; a variable range was not unrolled: 48), 1 in
+    # the density pass's scene rows, whose kernel has few to spare (109 with 8, else 80).
+    # A tool particle's position is its placement at this pose (tool_place's arithmetic,
+    # so x[i]'s bits): the keys of the next substep may be moving x[i] in the same launch.
     fs = wp.vec3(0.0)
     ts = wp.vec3(0.0)
     end = tool_start[s + 1]
     t = tool_start[s] + group
     while t < end:
-        for k in range(loads):
+        for k in range(8):
             c = t + k * groups
-            if c < end:
+            if k < loads and c < end:
                 i = tool_slots[c]
                 fi = tool_force[i]
                 fs += fi

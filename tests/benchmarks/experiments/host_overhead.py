@@ -18,22 +18,12 @@ import argparse
 import time
 
 import warp as wp
-from fillsim.server.bench.scenes import build_case
-
-SUBSTEPS = 10  # a call, as the bench's
+from kernel_times import SUBSTEPS, warmed_case  # this folder (the script's own)
 
 
 def measure(name: str, calls: int, device: str) -> None:
-    case = build_case(name, device, SUBSTEPS)
+    case, call = warmed_case(name, device)
     solver = case.solver
-
-    def call(k: int) -> None:
-        case.drive(k)
-        solver.step()
-
-    for k in range(40):
-        call(k)
-    wp.synchronize()
     t0 = time.perf_counter()
     for k in range(40, 40 + calls):
         call(k)

@@ -21,17 +21,24 @@ from fillsim.server.bench.scenes import build_case
 SUBSTEPS = 10  # a call, as the bench's (the tool's path advances a call)
 
 
-def kernel_times(name: str, calls: int, shape: bool | None, device: str) -> None:
+def warmed_case(name: str, device: str, shape: bool | None = None):
+    """(the bench's case, its call k: the tool's pose, then a step) after the bench's
+    warm-up: 40 calls, 400 steps of the tool stirring."""
     case = build_case(name, device, SUBSTEPS, scene_blocks=shape)
-    solver = case.solver
 
     def call(k: int) -> None:
         case.drive(k)
-        solver.step()
+        case.solver.step()
 
-    for k in range(40):  # the bench's warm-up: 400 steps of the tool stirring
+    for k in range(40):
         call(k)
     wp.synchronize()
+    return case, call
+
+
+def kernel_times(name: str, calls: int, shape: bool | None, device: str) -> None:
+    case, call = warmed_case(name, device, shape)
+    solver = case.solver
     t0 = time.perf_counter()
     for k in range(40, 40 + calls):
         call(k)
